@@ -1,0 +1,172 @@
+"""The controller: sensors in, joint torques out (Fig. 3 of the paper, lower layers).
+
+Each 1 kHz tick: joint impedance tau_pd = Kp (q_d - q) + Kd (qd_d - qd) on top of the feed-forward torques
+tau_ff, saturated at the actuators' limits. Every ``decimation`` ticks (250 Hz): state estimation from the
+sensors (Pinocchio), the planner's references, the trunk controller (wrench, GRF QP, tau_ff) and the joint
+references by inverse kinematics of the planned feet seen from the planned trunk pose (eqs. (3)-(4)), so the
+impedance agrees with the trunk controller.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from quadcrawl.config import ControllerParams
+from quadcrawl.control.trunk import TrunkController, TrunkOutput
+from quadcrawl.estimation.contact import contact_flags, estimate_grf
+from quadcrawl.interface import Sensors
+from quadcrawl.mathx.rotations import matrix_to_rpy, quat_xyzw_to_matrix
+from quadcrawl.planning.stand import PlannerOutput, StandPlanner
+from quadcrawl.robot.model import LegKinematics, RobotModel
+
+__all__ = ["Controller", "RobotState"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class RobotState:
+    """The controller's estimate of the robot's state at one trunk tick (world frame unless named).
+
+    base_pos (3,) [m], R_WB (3, 3), omega (3,) [rad/s] world, com (3,) [m], com_vel (3,) [m/s],
+    feet_pos (4, 3) [m], J (4, 3, 3) leg Jacobians of the feet in the world frame, gravity_joints (12,)
+    [Nm], grf (4, 3) [N] estimated GRFs, contacts (4,) bool, q / qd (12,) joint positions / velocities.
+    """
+
+    t: float
+    base_pos: np.ndarray
+    R_WB: np.ndarray
+    omega: np.ndarray
+    com: np.ndarray
+    com_vel: np.ndarray
+    feet_pos: np.ndarray
+    J: np.ndarray
+    gravity_joints: np.ndarray
+    grf: np.ndarray
+    contacts: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+
+    @property
+    def com_in_base(self) -> np.ndarray:
+        """CoM offset from the base origin (3,) [m], base frame."""
+        return self.R_WB.T @ (self.com - self.base_pos)
+
+
+class Controller:
+    """Whole controller for one robot. ``step(sensors)`` once per simulator tick (1 kHz)."""
+
+    def __init__(self, robot: RobotModel, params: ControllerParams | None = None, planner=None) -> None:
+        self.robot = robot
+        self.params = params or ControllerParams()
+        self.planner = planner or StandPlanner()
+        self.data = robot.model.createData()
+        self.kin = LegKinematics(robot)
+        self.posture = np.array([*self.params.posture_front, *self.params.posture_front,
+                                 *self.params.posture_hind, *self.params.posture_hind])
+        q0 = robot.q_pin(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), self.posture)
+        pin.ccrba(robot.model, self.data, q0, np.zeros(robot.nv))
+        inertia_com = self.data.Ig.inertia.copy()
+        self.trunk = TrunkController(self.params, robot.mass, inertia_com)
+        self.limits = robot.torque_limits
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all state; the next ``step`` re-initialises the planner from the sensors."""
+        self.tick = 0
+        self.q_des = self.posture.copy()
+        self.qd_des = np.zeros(12)
+        self.tau_ff = np.zeros(12)
+        self.tau_demand = np.zeros(12)
+        self.state: RobotState | None = None
+        self.plan: PlannerOutput | None = None
+        self.trunk_out: TrunkOutput | None = None
+        self._started = False
+
+    # -- estimation ---------------------------------------------------------------------------------------
+    def estimate(self, s: Sensors) -> RobotState:
+        """State estimate from one tick's sensors (Pinocchio kinematics at the measured configuration)."""
+        rb = self.robot
+        R = quat_xyzw_to_matrix(s.base_quat_xyzw)
+        q = rb.q_pin(np.zeros(3), s.base_quat_xyzw, s.joint_pos)  # base at the origin, world-aligned axes
+        v = rb.v_pin(s.base_linvel_in_base, s.base_angvel_in_base, s.joint_vel)
+        m, d = rb.model, self.data
+        pin.centerOfMass(m, d, q, v)
+        com_rel, com_vel = d.com[0].copy(), d.vcom[0].copy()
+        pin.computeJointJacobians(m, d, q)
+        J = np.empty((4, 3, 3))
+        feet_rel = np.empty((4, 3))
+        cols = rb.v_idx.reshape(4, 3)
+        for i, fid in enumerate(rb.foot_frame_ids):
+            fid = int(fid)
+            pin.updateFramePlacement(m, d, fid)
+            feet_rel[i] = d.oMf[fid].translation
+            J[i] = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)[:3, cols[i]]
+        g = pin.computeGeneralizedGravity(m, d, q)[rb.v_idx]
+        if s.foot_force_in_world is not None:
+            grf = np.asarray(s.foot_force_in_world, dtype=float)
+        else:
+            grf = estimate_grf(J, s.joint_torque, g)
+        normals = self.plan.normals if self.plan is not None else np.tile([0.0, 0.0, 1.0], (4, 1))
+        base = np.asarray(s.base_pos_in_world, dtype=float)
+        return RobotState(
+            t=s.t,
+            base_pos=base,
+            R_WB=R,
+            omega=R @ s.base_angvel_in_base,
+            com=base + com_rel,
+            com_vel=com_vel,
+            feet_pos=base + feet_rel,
+            J=J,
+            gravity_joints=g,
+            grf=grf,
+            contacts=contact_flags(grf, normals, self.params.contact_threshold_n),
+            q=np.asarray(s.joint_pos, dtype=float),
+            qd=np.asarray(s.joint_vel, dtype=float),
+        )
+
+    # -- control ------------------------------------------------------------------------------------------
+    def _joint_references(self, st: RobotState, plan: PlannerOutput) -> None:
+        """q_d by IK of the planned feet seen from the planned trunk pose; qd_d by eq. (4)."""
+        ref = plan.trunk
+        R_d = ref.R_des
+        com_off_world = R_d @ st.com_in_base
+        base_des = ref.com_pos - com_off_world
+        feet_in_base = (plan.feet_pos - base_des) @ R_d  # rows: R_d^T (x_f - p_b)
+        ik = self.kin.inverse(feet_in_base, self.q_des)
+        self.q_des = ik.q
+        # Eq. (3): foot velocity relative to the trunk = -(trunk motion) seen at the foot, plus the foot's own.
+        base_vel_des = ref.com_vel - np.cross(ref.omega, com_off_world)
+        rel_vel_world = plan.feet_vel - base_vel_des - np.cross(ref.omega, plan.feet_pos - base_des)
+        self.qd_des = self.kin.joint_velocities(ik.jacobians, rel_vel_world @ R_d)  # eq. (4)
+
+    def _trunk_tick(self, s: Sensors) -> None:
+        st = self.estimate(s)
+        if not self._started:
+            yaw = matrix_to_rpy(st.R_WB)[2]
+            self.planner.reset(st.com, yaw, st.feet_pos)
+            self._started = True
+        plan = self.planner.update(s.t, st)
+        wrench = self.trunk.desired_wrench(plan.trunk, st.com, st.com_vel, st.R_WB, st.omega)
+        grf, status = self.trunk.distribute(
+            wrench, st.feet_pos - st.com, plan.stance, plan.normals, plan.load_scale
+        )
+        g = st.gravity_joints if self.params.leg_gravity_compensation else np.zeros(12)
+        self.tau_ff = self.trunk.feedforward_torques(st.J, grf, g)
+        self._joint_references(st, plan)
+        self.state, self.plan = st, plan
+        self.trunk_out = TrunkOutput(wrench_des=wrench, grf=grf, tau_ff=self.tau_ff, qp_status=status)
+
+    def step(self, s: Sensors) -> np.ndarray:
+        """Joint torques (12,) [Nm], leg order, saturated at the actuator limits, for this tick's sensors."""
+        if self.tick % self.params.decimation == 0:
+            self._trunk_tick(s)
+        self.tick += 1
+        p = self.params
+        tau_pd = p.kp_joint * (self.q_des - s.joint_pos) + p.kd_joint * (self.qd_des - s.joint_vel)
+        self.tau_demand = self.tau_ff + tau_pd
+        return np.clip(self.tau_demand, -self.limits, self.limits)

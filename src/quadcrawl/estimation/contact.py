@@ -1,0 +1,24 @@
+"""Ground reaction forces estimated from joint torques, and contact state by a GRF threshold.
+
+Quasi-static leg model: for a stance leg, tau_i = g_i(q) - J_i^T f_i, so the force the ground exerts on the
+foot is f_i = -J_i^-T (tau_i - g_i). J_i (3, 3) is the leg Jacobian of the foot position in the world frame
+with respect to the leg's joints.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["estimate_grf", "contact_flags"]
+
+
+def estimate_grf(J_world: np.ndarray, joint_torque: np.ndarray, gravity_joints: np.ndarray) -> np.ndarray:
+    """GRFs on the feet (4, 3) [N], world frame, from J_world (4, 3, 3), torques (12,) and g_j (12,) [Nm]."""
+    rhs = (gravity_joints - joint_torque).reshape(4, 3, 1)
+    # Solve J^T f = (g - tau) per leg; lstsq-free: legs are never exactly singular in the workspace used.
+    return np.linalg.solve(J_world.transpose(0, 2, 1), rhs)[..., 0]
+
+
+def contact_flags(grf: np.ndarray, normals: np.ndarray, threshold_n: float) -> np.ndarray:
+    """Contact state (4,) bool: the GRF component along each foot's normal (4, 3) exceeds ``threshold_n``."""
+    return np.einsum("ij,ij->i", grf, normals) > threshold_n

@@ -1,0 +1,62 @@
+"""Rotations: quaternions (x, y, z, w, Pinocchio's order), matrices, Euler angles, skew matrices."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["quat_xyzw_to_matrix", "matrix_to_rpy", "rpy_to_matrix_zyx", "skew", "rotation_error"]
+
+
+def quat_xyzw_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def rpy_to_matrix_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) (3, 3) from roll, pitch, yaw [rad]."""
+    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+def matrix_to_rpy(R: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw [rad] (3,) with R = Rz(yaw) Ry(pitch) Rx(roll); pitch in [-pi/2, pi/2]."""
+    pitch = np.arcsin(np.clip(-R[2, 0], -1.0, 1.0))
+    roll = np.arctan2(R[2, 1], R[2, 2])
+    yaw = np.arctan2(R[1, 0], R[0, 0])
+    return np.array([roll, pitch, yaw])
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """Skew-symmetric matrix (3, 3) with skew(v) @ w == cross(v, w)."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def rotation_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Orientation error (3,) [rad] in the world frame: the rotation vector of R_des R^T."""
+    E = R_des @ R.T
+    cos = np.clip((np.trace(E) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos)
+    axis = np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+    s = np.sin(angle)
+    if s < 1e-9:
+        if angle < 1e-6:
+            return 0.5 * axis
+        # angle near pi: axis from the symmetric part
+        M = (E + np.eye(3)) / 2.0
+        k = int(np.argmax(np.diag(M)))
+        a = M[:, k] / np.sqrt(max(M[k, k], 1e-12))
+        return angle * a
+    return angle / (2.0 * s) * axis

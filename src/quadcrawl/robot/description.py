@@ -1,0 +1,263 @@
+"""A robot description read from a URDF: the one source both the controller and the simulator are built from.
+
+The URDF is parsed once into plain data (links with inertia, joints with placement, axis and limits) so the
+MuJoCo model (:mod:`quadcrawl.robot.mjcf`) and the Pinocchio model (:mod:`quadcrawl.robot.model`) are
+built from the same numbers. HyQ's URDF comes from the ``example-robot-data`` distribution.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.metadata
+import logging
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from quadcrawl.errors import ConfigError
+
+__all__ = [
+    "LEGS",
+    "LEG_JOINTS",
+    "CollisionInfo",
+    "JointInfo",
+    "LinkInfo",
+    "RobotDescription",
+    "hyq_urdf_path",
+    "load_description",
+    "rpy_to_matrix",
+]
+
+log = logging.getLogger(__name__)
+
+LEGS: tuple[str, ...] = ("LF", "RF", "LH", "RH")
+"""The legs, in the paper's order of names. Every per-leg array in quadcrawl follows this order."""
+LEG_JOINTS: tuple[str, ...] = ("HAA", "HFE", "KFE")
+"""The joints of a leg from hip to knee: hip abduction/adduction, hip and knee flexion/extension."""
+
+_DEGENERATE_SPHERE_RADIUS = 0.01  # [m] radius of the solid sphere that replaces a degenerate inertia
+
+
+def rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) of URDF fixed-axis roll-pitch-yaw [rad]: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class CollisionInfo:
+    """A URDF collision element: ``kind`` is "sphere", "cylinder", "box" or "mesh".
+
+    size: sphere (radius,), cylinder (radius, length), box (sx, sy, sz) full extents [m], mesh (); pos (3,)
+    [m] and rot (3, 3) place it in the link frame (a cylinder's axis is the local z axis).
+    """
+
+    kind: str
+    size: tuple[float, ...]
+    pos: np.ndarray
+    rot: np.ndarray
+    mesh: str = ""
+
+
+@dataclass(frozen=True)
+class LinkInfo:
+    """A URDF link's inertial data, in the link frame.
+
+    mass [kg], com (3,) [m], inertia (3, 3) [kg m^2] about the CoM in the link frame's axes.
+    ``inertia_fixed`` is True when the URDF's inertia was degenerate (not positive definite or violating the
+    triangle inequality) and was replaced by that of a solid sphere of the same mass.
+    """
+
+    name: str
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+    inertia_fixed: bool = False
+    collisions: tuple[CollisionInfo, ...] = ()
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    """A URDF joint: placement of the child frame in the parent frame, axis in the child frame, limits."""
+
+    name: str
+    kind: str  # "revolute" | "fixed" | ...
+    parent: str
+    child: str
+    pos: np.ndarray  # (3,) [m]
+    rot: np.ndarray  # (3, 3)
+    axis: np.ndarray  # (3,)
+    lower: float = -np.inf  # [rad]
+    upper: float = np.inf  # [rad]
+    effort: float = np.inf  # [Nm]
+    velocity: float = np.inf  # [rad/s]
+    damping: float = 0.0  # [Nms/rad]
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """Links and joints of a URDF plus the names quadcrawl needs to drive a quadruped.
+
+    ``leg_joint_names[leg]`` are the (HAA, HFE, KFE) joint names; ``foot_link_names[leg]`` the foot links.
+    """
+
+    name: str
+    urdf_path: Path
+    root_link: str
+    links: dict[str, LinkInfo]
+    joints: dict[str, JointInfo]
+    leg_joint_names: dict[str, tuple[str, str, str]] = field(default_factory=dict)
+    foot_link_names: dict[str, str] = field(default_factory=dict)
+    foot_radius: float = 0.0  # [m]
+
+    def children(self, link: str) -> list[JointInfo]:
+        """Joints whose parent is ``link``, in file order."""
+        return [j for j in self.joints.values() if j.parent == link]
+
+    @property
+    def total_mass(self) -> float:
+        """Sum of all link masses [kg]."""
+        return float(sum(link.mass for link in self.links.values()))
+
+
+@functools.cache
+def hyq_urdf_path() -> Path:
+    """Path of HyQ's URDF (without sensors) inside the installed example-robot-data distribution."""
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError as exc:
+        raise ConfigError("robot 'hyq': the package example-robot-data is not installed") from exc
+    for f in dist.files or ():
+        if str(f).endswith("hyq_description/robots/hyq_no_sensors.urdf"):
+            path = Path(dist.locate_file(f))
+            if path.is_file():
+                return path
+    raise ConfigError("robot 'hyq': hyq_no_sensors.urdf not found in example-robot-data")
+
+
+def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
+    if text is None:
+        return np.full(n, default)
+    vals = np.array([float(v) for v in text.split()])
+    if vals.shape != (n,):
+        raise ConfigError(f"URDF: expected {n} numbers, got {text!r}")
+    return vals
+
+
+def _fix_inertia(mass: float, inertia: np.ndarray) -> tuple[np.ndarray, bool]:
+    eig = np.linalg.eigvalsh(inertia)
+    ok = eig.min() > 0 and eig[0] + eig[1] >= eig[2] * (1 - 1e-9)
+    if ok:
+        return inertia, False
+    i_sphere = 0.4 * mass * _DEGENERATE_SPHERE_RADIUS**2
+    return np.eye(3) * max(i_sphere, 1e-12), True
+
+
+def _parse_collision(el: ET.Element) -> CollisionInfo:
+    origin = el.find("origin")
+    pos = _floats(origin.attrib.get("xyz") if origin is not None else None, 3)
+    rot = rpy_to_matrix(_floats(origin.attrib.get("rpy") if origin is not None else None, 3))
+    geom = el.find("geometry")
+    shape = geom[0] if geom is not None and len(geom) else None
+    if shape is None:
+        return CollisionInfo("none", (), pos, rot)
+    if shape.tag == "sphere":
+        return CollisionInfo("sphere", (float(shape.attrib["radius"]),), pos, rot)
+    if shape.tag == "cylinder":
+        size = (float(shape.attrib["radius"]), float(shape.attrib["length"]))
+        return CollisionInfo("cylinder", size, pos, rot)
+    if shape.tag == "box":
+        return CollisionInfo("box", tuple(_floats(shape.attrib["size"], 3)), pos, rot)
+    return CollisionInfo("mesh", (), pos, rot, mesh=shape.attrib.get("filename", ""))
+
+
+def _parse_urdf(path: Path) -> tuple[str, dict[str, LinkInfo], dict[str, JointInfo]]:
+    root = ET.parse(path).getroot()
+    links: dict[str, LinkInfo] = {}
+    for el in root.findall("link"):
+        name = el.attrib["name"]
+        collisions = tuple(_parse_collision(c) for c in el.findall("collision"))
+        inertial = el.find("inertial")
+        if inertial is None:
+            links[name] = LinkInfo(name, 0.0, np.zeros(3), np.zeros((3, 3)), collisions=collisions)
+            continue
+        origin = inertial.find("origin")
+        com = _floats(origin.attrib.get("xyz") if origin is not None else None, 3)
+        rpy = _floats(origin.attrib.get("rpy") if origin is not None else None, 3)
+        mass = float(inertial.find("mass").attrib["value"])
+        a = {k: float(v) for k, v in inertial.find("inertia").attrib.items()}
+        inertia = np.array(
+            [[a["ixx"], a["ixy"], a["ixz"]], [a["ixy"], a["iyy"], a["iyz"]], [a["ixz"], a["iyz"], a["izz"]]]
+        )
+        rot = rpy_to_matrix(rpy)
+        inertia = rot @ inertia @ rot.T
+        inertia, fixed = _fix_inertia(mass, inertia)
+        if fixed:
+            log.debug("link %s: degenerate inertia replaced by a %.3g kg solid sphere's", name, mass)
+        links[name] = LinkInfo(name, mass, com, inertia, fixed, collisions)
+    joints: dict[str, JointInfo] = {}
+    for el in root.findall("joint"):
+        origin = el.find("origin")
+        axis_el = el.find("axis")
+        limit = el.find("limit")
+        dyn = el.find("dynamics")
+        joints[el.attrib["name"]] = JointInfo(
+            name=el.attrib["name"],
+            kind=el.attrib["type"],
+            parent=el.find("parent").attrib["link"],
+            child=el.find("child").attrib["link"],
+            pos=_floats(origin.attrib.get("xyz") if origin is not None else None, 3),
+            rot=rpy_to_matrix(_floats(origin.attrib.get("rpy") if origin is not None else None, 3)),
+            axis=_floats(axis_el.attrib.get("xyz") if axis_el is not None else None, 3, 0.0)
+            if axis_el is not None
+            else np.array([1.0, 0.0, 0.0]),
+            lower=float(limit.attrib.get("lower", -np.inf)) if limit is not None else -np.inf,
+            upper=float(limit.attrib.get("upper", np.inf)) if limit is not None else np.inf,
+            effort=float(limit.attrib.get("effort", np.inf)) if limit is not None else np.inf,
+            velocity=float(limit.attrib.get("velocity", np.inf)) if limit is not None else np.inf,
+            damping=float(dyn.attrib.get("damping", 0.0)) if dyn is not None else 0.0,
+        )
+    children = {j.child for j in joints.values()}
+    roots = [n for n in links if n not in children]
+    if len(roots) != 1:
+        raise ConfigError(f"URDF {path}: expected one root link, found {roots}")
+    return roots[0], links, joints
+
+
+@functools.cache
+def load_description(robot: str = "hyq") -> RobotDescription:
+    """The description of a built-in robot. Only ``"hyq"`` exists so far."""
+    if robot != "hyq":
+        raise ConfigError(f"robot {robot!r}: unknown (available: 'hyq')")
+    path = hyq_urdf_path()
+    root, links, joints = _parse_urdf(path)
+    leg_joints = {
+        leg: tuple(f"{leg.lower()}_{j.lower()}_joint" for j in LEG_JOINTS) for leg in LEGS
+    }
+    for names in leg_joints.values():
+        for n in names:
+            if n not in joints:
+                raise ConfigError(f"URDF {path}: joint {n!r} missing")
+    feet = {leg: f"{leg.lower()}_foot" for leg in LEGS}
+    spheres = [c for c in links[feet["LF"]].collisions if c.kind == "sphere"]
+    if not spheres:
+        raise ConfigError(f"URDF {path}: foot link {feet['LF']!r} has no collision sphere")
+    return RobotDescription(
+        name="hyq",
+        urdf_path=path,
+        root_link=root,
+        links=links,
+        joints=joints,
+        leg_joint_names=leg_joints,  # type: ignore[arg-type]
+        foot_link_names=feet,
+        foot_radius=spheres[0].size[0],
+    )

@@ -1,0 +1,213 @@
+"""The MuJoCo model of a robot, built with ``mujoco.MjSpec`` from the same URDF data as the Pinocchio model.
+
+Rules (so that both models hold the same robot):
+
+- every URDF link with a moving joint becomes a body; links on fixed joints are merged into their parent
+  body (mass, CoM and inertia combined exactly), and their frames become sites (feet, IMU);
+- the root link gets a free joint; the body is named after the first link fixed to it that carries mass
+  (``trunk`` for HyQ), so the free body's frame is the URDF root frame (Pinocchio's free-flyer frame);
+- masses, inertias, joint limits, damping and effort limits are the URDF's; degenerate inertias of
+  massless links were already replaced by :mod:`quadcrawl.robot.description`;
+- collision shapes: URDF primitives are kept (HyQ's cylinder shins and sphere feet); meshes MuJoCo cannot
+  read (.dae) are replaced by a capsule from the link origin to its child joint (hip assemblies and
+  thighs), and the root's by a box spanning the hips (the trunk).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from quadcrawl.robot.description import LEGS, RobotDescription
+
+__all__ = ["MjRobotNames", "add_robot"]
+
+ROBOT_CONTYPE = 2  # robot geoms collide with terrain (conaffinity 1) but not with each other
+ROBOT_CONAFFINITY = 1
+ROBOT_FRICTION = (0.01, 0.005, 0.0001)  # MuJoCo takes the max of the pair: the terrain's friction rules
+_HIP_CAPSULE_RADIUS = 0.045  # [m]
+_THIGH_CAPSULE_RADIUS = 0.035  # [m]
+_TRUNK_HALF_HEIGHT = 0.075  # [m]
+
+
+@dataclass(frozen=True)
+class MjRobotNames:
+    """Names of the robot's MuJoCo elements, to be resolved to ids after compiling (never by position)."""
+
+    base_body: str
+    free_joint: str
+    leg_joints: dict[str, tuple[str, str, str]]
+    actuators: dict[str, tuple[str, str, str]]
+    foot_sites: dict[str, str]
+    foot_geoms: dict[str, str]
+    shin_geoms: dict[str, str]
+    trunk_geoms: tuple[str, ...]
+    imu_site: str
+
+
+def _quat(rot: np.ndarray) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(rot).reshape(9))
+    return q
+
+
+def _fullinertia(inertia: np.ndarray) -> list[float]:
+    return [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]]
+
+
+class _Merged:
+    """Mass properties and attachments of one MuJoCo body: a URDF link plus links fixed to it."""
+
+    def __init__(self) -> None:
+        self.parts: list[tuple[float, np.ndarray, np.ndarray]] = []  # (mass, com (3,), inertia (3,3))
+        self.frames: list[tuple[str, np.ndarray, np.ndarray]] = []  # (link name, pos, rot) in body frame
+        self.named_link: str | None = None
+
+    def mass_properties(self) -> tuple[float, np.ndarray, np.ndarray]:
+        m = sum(p[0] for p in self.parts)
+        com = sum(p[0] * p[1] for p in self.parts) / m
+        inertia = np.zeros((3, 3))
+        for mi, ci, ii in self.parts:
+            d = ci - com
+            inertia += ii + mi * (d @ d * np.eye(3) - np.outer(d, d))  # parallel-axis theorem
+        return m, com, inertia
+
+
+def _collect(desc: RobotDescription, link: str, pos: np.ndarray, rot: np.ndarray, merged: _Merged) -> list:
+    """Merge ``link`` (placed at pos, rot in the body frame) and its fixed descendants; return moving joints."""
+    info = desc.links[link]
+    if info.mass > 0:
+        merged.parts.append((info.mass, pos + rot @ info.com, rot @ info.inertia @ rot.T))
+        if merged.named_link is None and info.mass > 1e-3:
+            merged.named_link = link
+    merged.frames.append((link, pos, rot))
+    moving = []
+    for j in desc.children(link):
+        if j.kind == "fixed":
+            moving += _collect(desc, j.child, pos + rot @ j.pos, rot @ j.rot, merged)
+        else:
+            moving.append((j, pos, rot))
+    return moving
+
+
+def _add_collisions(body, desc: RobotDescription, merged: _Merged, moving: list, is_root: bool) -> list[str]:
+    names = []
+    for link, pos, rot in merged.frames:
+        for k, col in enumerate(desc.links[link].collisions):
+            g_pos, g_rot = pos + rot @ col.pos, rot @ col.rot
+            name = f"{link}" if k == 0 else f"{link}_{k}"
+            kids = [j for j in desc.children(link) if j.kind != "fixed"]
+            if col.kind not in ("sphere", "cylinder", "box") and not (is_root and link == merged.named_link):
+                if not kids:
+                    continue  # a mesh with nothing to span: no collision shape
+            geom = body.add_geom(name=name)
+            if col.kind == "sphere":
+                geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
+                geom.size = [col.size[0], 0, 0]
+            elif col.kind == "cylinder":
+                geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+                geom.size = [col.size[0], col.size[1] / 2, 0]
+            elif col.kind == "box":
+                geom.type = mujoco.mjtGeom.mjGEOM_BOX
+                geom.size = [s / 2 for s in col.size]
+            elif is_root and link == merged.named_link:
+                hips = np.array([p + r @ j.pos for j, p, r in moving])
+                half = [
+                    np.abs(hips[:, 0]).max() + 0.07,
+                    np.abs(hips[:, 1]).max() - _HIP_CAPSULE_RADIUS,
+                    _TRUNK_HALF_HEIGHT,
+                ]
+                geom.type = mujoco.mjtGeom.mjGEOM_BOX
+                geom.size = half
+                g_pos, g_rot = pos, rot
+            else:
+                # A mesh MuJoCo cannot read: a capsule from the link origin to its moving child joint.
+                end = pos + rot @ kids[0].pos
+                radius = _THIGH_CAPSULE_RADIUS if "upper" in link else _HIP_CAPSULE_RADIUS
+                geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+                geom.fromto = np.concatenate([pos, end])
+                geom.size = [radius, 0, 0]
+                names.append(name)
+                _style(geom)
+                continue
+            geom.pos = g_pos
+            geom.quat = _quat(g_rot)
+            names.append(name)
+            _style(geom)
+    return names
+
+
+def _style(geom) -> None:
+    geom.contype = ROBOT_CONTYPE
+    geom.conaffinity = ROBOT_CONAFFINITY
+    geom.friction = list(ROBOT_FRICTION)
+    geom.condim = 3
+    geom.rgba = [0.82, 0.83, 0.86, 1.0]
+
+
+def add_robot(spec: mujoco.MjSpec, desc: RobotDescription) -> MjRobotNames:
+    """Add ``desc`` under ``spec.worldbody`` with a free joint at the world origin; return its element names.
+
+    Every moving URDF joint gets a torque motor (gear 1) whose control and force range is the URDF effort.
+    """
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.compiler.degree = False  # joint ranges (and any Euler angles in this spec) are in radians
+    sites: dict[str, str] = {}
+    joint_to_actuator: dict[str, str] = {}
+    all_geoms: dict[str, list[str]] = {}
+
+    def build(parent, link: str, joint, pos: np.ndarray, rot: np.ndarray) -> None:
+        merged = _Merged()
+        moving = _collect(desc, link, np.zeros(3), np.eye(3), merged)
+        name = merged.named_link or link
+        body = parent.add_body(name=name, pos=pos, quat=_quat(rot))
+        m, com, inertia = merged.mass_properties()
+        body.mass = m
+        body.ipos = com
+        body.fullinertia = _fullinertia(inertia)
+        body.explicitinertial = True
+        if joint is None:
+            body.add_freejoint(name="root")
+        else:
+            j = body.add_joint(name=joint.name)
+            j.type = mujoco.mjtJoint.mjJNT_HINGE
+            j.axis = joint.axis
+            j.range = [joint.lower, joint.upper]
+            j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+            j.damping = [joint.damping, 0.0, 0.0]  # MuJoCo 4: (linear, quadratic, cubic) coefficients
+            j.actfrcrange = [-joint.effort, joint.effort]
+            j.actfrclimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            act = spec.add_actuator(name=joint.name, target=joint.name)
+            act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+            act.gear = [1, 0, 0, 0, 0, 0]
+            act.ctrlrange = [-joint.effort, joint.effort]
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            joint_to_actuator[joint.name] = joint.name
+        all_geoms[name] = _add_collisions(body, desc, merged, moving, joint is None)
+        for flink, fpos, frot in merged.frames[1:]:
+            body.add_site(name=flink, pos=fpos, quat=_quat(frot), size=[0.01, 0, 0])
+            sites[flink] = name
+        for j, jpos, jrot in moving:
+            build(body, j.child, j, jpos + jrot @ j.pos, jrot @ j.rot)
+
+    build(spec.worldbody, desc.root_link, None, np.zeros(3), np.eye(3))
+    base = next(iter(all_geoms))
+    imu = next((s for s in sites if "imu" in s), None)
+    if imu is None:
+        spec.body(base).add_site(name="imu", size=[0.01, 0, 0])
+        imu = "imu"
+    feet = desc.foot_link_names
+    shin = {leg: sites[feet[leg]] for leg in LEGS}
+    return MjRobotNames(
+        base_body=base,
+        free_joint="root",
+        leg_joints=dict(desc.leg_joint_names),
+        actuators={leg: tuple(joint_to_actuator[j] for j in desc.leg_joint_names[leg]) for leg in LEGS},
+        foot_sites=dict(feet),
+        foot_geoms={leg: feet[leg] for leg in LEGS},
+        shin_geoms={leg: shin[leg] for leg in LEGS},
+        trunk_geoms=tuple(all_geoms[base]),
+        imu_site=imu,
+    )

@@ -1,0 +1,145 @@
+"""The controller's robot model: Pinocchio, built from the same URDF as the simulator's MuJoCo model.
+
+Joint vectors in quadcrawl are always in *leg order*: ``LEGS`` x (HAA, HFE, KFE), a (12,) array; this module
+maps them to and from Pinocchio's configuration and velocity vectors by joint name, once, at start-up.
+
+Leg kinematics (forward, inverse, Jacobian; eq. (4) of the paper) are computed in the *base frame*, for all
+four legs at once: a batched Newton IK warm-started from the previous solution.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from quadcrawl.robot.description import LEGS, RobotDescription, load_description
+
+__all__ = ["LegKinematics", "RobotModel", "IkResult"]
+
+
+class RobotModel:
+    """Pinocchio model of a quadruped with index maps from leg order to Pinocchio's vectors.
+
+    Attributes: ``model`` (pin.Model with a free-flyer root), ``mass`` [kg], ``q_idx`` / ``v_idx`` (12,)
+    indices of the leg-order joints into q (nq,) / v (nv,), ``foot_frame_ids`` (4,), ``torque_limits`` (12,)
+    [Nm], ``joint_lower`` / ``joint_upper`` (12,) [rad], ``foot_radius`` [m].
+    """
+
+    def __init__(self, desc: RobotDescription | None = None) -> None:
+        self.desc = desc or load_description("hyq")
+        self.model: pin.Model = pin.buildModelFromUrdf(str(self.desc.urdf_path), pin.JointModelFreeFlyer())
+        names = [n for leg in LEGS for n in self.desc.leg_joint_names[leg]]
+        jids = [self.model.getJointId(n) for n in names]
+        self.joint_names: tuple[str, ...] = tuple(names)
+        self.q_idx = np.array([self.model.joints[j].idx_q for j in jids])
+        self.v_idx = np.array([self.model.joints[j].idx_v for j in jids])
+        self.foot_frame_ids = np.array([self.model.getFrameId(self.desc.foot_link_names[leg]) for leg in LEGS])
+        self.torque_limits = np.array([self.desc.joints[n].effort for n in names])
+        self.joint_lower = np.array([self.desc.joints[n].lower for n in names])
+        self.joint_upper = np.array([self.desc.joints[n].upper for n in names])
+        self.mass = float(pin.computeTotalMass(self.model))
+        self.foot_radius = self.desc.foot_radius
+        self.nq, self.nv = self.model.nq, self.model.nv
+
+    def q_pin(self, base_pos: np.ndarray, base_quat_xyzw: np.ndarray, q_joints: np.ndarray) -> np.ndarray:
+        """Pinocchio configuration (nq,) from base position (3,) [m], orientation quaternion (x, y, z, w)
+        and leg-order joint positions (12,) [rad]."""
+        q = np.empty(self.nq)
+        q[:3] = base_pos
+        q[3:7] = base_quat_xyzw
+        q[self.q_idx] = q_joints
+        return q
+
+    def v_pin(self, v_base_in_base: np.ndarray, w_base_in_base: np.ndarray, qd_joints: np.ndarray) -> np.ndarray:
+        """Pinocchio velocity (nv,): base twist in the base frame [m/s, rad/s], joint rates (12,) [rad/s]."""
+        v = np.empty(self.nv)
+        v[:3] = v_base_in_base
+        v[3:6] = w_base_in_base
+        v[self.v_idx] = qd_joints
+        return v
+
+    def joints_from_q(self, q: np.ndarray) -> np.ndarray:
+        """Leg-order joint positions (12,) from a Pinocchio configuration."""
+        return q[self.q_idx]
+
+
+@dataclass(frozen=True)
+class IkResult:
+    """Inverse kinematics of the four legs: q (12,) [rad], residual (4,) [m], converged (4,) bool, and the
+    base-frame leg Jacobians (4, 3, 3) at the last linearisation point (within ``tol`` of q)."""
+
+    q: np.ndarray
+    residual: np.ndarray
+    converged: np.ndarray
+    jacobians: np.ndarray
+
+
+class LegKinematics:
+    """Forward/inverse kinematics and Jacobians of the legs in the base frame (own ``pin.Data``)."""
+
+    def __init__(self, robot: RobotModel, tol: float = 1e-6, max_iter: int = 20) -> None:
+        self.robot = robot
+        self.data = robot.model.createData()
+        self.tol = tol  # [m]
+        self.max_iter = max_iter
+        self._q = robot.q_pin(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(12))
+        self._cols = robot.v_idx.reshape(4, 3)
+
+    def _update(self, q_joints: np.ndarray, jacobians: bool) -> None:
+        self._q[self.robot.q_idx] = q_joints
+        if jacobians:
+            pin.computeJointJacobians(self.robot.model, self.data, self._q)
+        else:
+            pin.forwardKinematics(self.robot.model, self.data, self._q)
+        for fid in self.robot.foot_frame_ids:
+            pin.updateFramePlacement(self.robot.model, self.data, int(fid))
+
+    def _feet(self) -> np.ndarray:
+        return np.array([self.data.oMf[int(f)].translation for f in self.robot.foot_frame_ids])
+
+    def _jacobians(self) -> np.ndarray:
+        out = np.empty((4, 3, 3))
+        for i, fid in enumerate(self.robot.foot_frame_ids):
+            J = pin.getFrameJacobian(self.robot.model, self.data, int(fid), pin.LOCAL_WORLD_ALIGNED)
+            out[i] = J[:3, self._cols[i]]
+        return out
+
+    def foot_positions(self, q_joints: np.ndarray) -> np.ndarray:
+        """Feet (4, 3) [m] in the base frame for leg-order joint positions (12,)."""
+        self._update(q_joints, jacobians=False)
+        return self._feet()
+
+    def jacobians(self, q_joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Feet (4, 3) [m] and leg Jacobians (4, 3, 3) d(foot in base)/d(q_leg), in the base frame."""
+        self._update(q_joints, jacobians=True)
+        return self._feet(), self._jacobians()
+
+    def inverse(self, feet_in_base: np.ndarray, q_guess: np.ndarray) -> IkResult:
+        """Joint positions (12,) that put the feet at ``feet_in_base`` (4, 3) [m] (damped Newton, all legs).
+
+        Joint limits are respected by clipping; a leg whose target is out of reach ends at the closest point
+        and is reported with ``converged`` False.
+        """
+        q = np.clip(np.asarray(q_guess, dtype=float).copy(), self.robot.joint_lower, self.robot.joint_upper)
+        err = np.zeros((4, 3))
+        J = np.zeros((4, 3, 3))
+        for _ in range(self.max_iter):
+            feet, J = self.jacobians(q)
+            err = feet_in_base - feet
+            if np.max(np.abs(err)) < self.tol:
+                break
+            # Damped least squares per leg: dq = J^T (J J^T + lambda I)^-1 e
+            JJt = J @ J.transpose(0, 2, 1) + 1e-8 * np.eye(3)
+            dq = np.einsum("lji,lj->li", J, np.linalg.solve(JJt, err[..., None])[..., 0])
+            q = np.clip(q + dq.reshape(12), self.robot.joint_lower, self.robot.joint_upper)
+        else:
+            err = feet_in_base - self.foot_positions(q)
+        res = np.linalg.norm(err, axis=1)
+        return IkResult(q=q, residual=res, converged=res < 10 * self.tol, jacobians=J)
+
+    @staticmethod
+    def joint_velocities(J: np.ndarray, foot_vel_in_base: np.ndarray) -> np.ndarray:
+        """Eq. (4): qd_i = J_i^-1 xd_i for each leg; J (4, 3, 3), foot velocities (4, 3) -> (12,) [rad/s]."""
+        return np.linalg.solve(J, foot_vel_in_base[..., None])[..., 0].reshape(12)

@@ -1,0 +1,164 @@
+"""The one bridge between MuJoCo's conventions and quadcrawl's (Pinocchio's). Nothing else converts.
+
+MuJoCo: free-joint qpos = (x, y, z, qw, qx, qy, qz); qvel = (linear velocity in the world frame, angular
+velocity in the body frame). Pinocchio / quadcrawl: q = (x, y, z, qx, qy, qz, qw); v = (linear, angular)
+velocity both in the body (base) frame. Joint vectors are read and written by joint and actuator name, in
+leg order, never by position in qpos.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from quadcrawl.mathx.rotations import quat_xyzw_to_matrix
+from quadcrawl.robot.description import LEGS
+from quadcrawl.robot.mjcf import MjRobotNames
+
+__all__ = [
+    "MjRobotIO",
+    "TruthState",
+    "mj_free_to_pin",
+    "pin_free_to_mj",
+    "quat_wxyz_to_xyzw",
+    "quat_xyzw_to_wxyz",
+]
+
+
+def quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
+    """(w, x, y, z) -> (x, y, z, w)."""
+    return np.array([q[1], q[2], q[3], q[0]])
+
+
+def quat_xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
+    """(x, y, z, w) -> (w, x, y, z)."""
+    return np.array([q[3], q[0], q[1], q[2]])
+
+
+def mj_free_to_pin(qpos7: np.ndarray, qvel6: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """MuJoCo free joint (qpos (7,), qvel (6,)) -> Pinocchio free flyer (q (7,), v (6,) in the base frame)."""
+    quat = quat_wxyz_to_xyzw(qpos7[3:7])
+    R_WB = quat_xyzw_to_matrix(quat)
+    q = np.concatenate([qpos7[:3], quat])
+    v = np.concatenate([R_WB.T @ qvel6[:3], qvel6[3:6]])
+    return q, v
+
+
+def pin_free_to_mj(q7: np.ndarray, v6: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pinocchio free flyer (q (7,), v (6,) base frame) -> MuJoCo free joint (qpos (7,), qvel (6,))."""
+    R_WB = quat_xyzw_to_matrix(q7[3:7])
+    qpos = np.concatenate([q7[:3], quat_xyzw_to_wxyz(q7[3:7])])
+    qvel = np.concatenate([R_WB @ v6[:3], v6[3:6]])
+    return qpos, qvel
+
+
+@dataclass(frozen=True)
+class TruthState:
+    """The simulator's true robot state in quadcrawl's conventions (input of the sensor model, and metrics).
+
+    base_pos (3,) [m], base_quat_xyzw (4,), base_linvel_in_base (3,) [m/s], base_angvel_in_base (3,)
+    [rad/s], joint_pos / joint_vel / joint_torque (12,) leg order, foot_force_in_world (4, 3) [N] contact
+    forces on each foot.
+    """
+
+    t: float
+    base_pos: np.ndarray
+    base_quat_xyzw: np.ndarray
+    base_linvel_in_base: np.ndarray
+    base_angvel_in_base: np.ndarray
+    joint_pos: np.ndarray
+    joint_vel: np.ndarray
+    joint_torque: np.ndarray
+    foot_force_in_world: np.ndarray
+
+
+class MjRobotIO:
+    """Reads the robot's state from ``MjData`` and writes joint torques, by names resolved once."""
+
+    def __init__(self, model: mujoco.MjModel, names: MjRobotNames) -> None:
+        self.model = model
+        jnt = [model.joint(n) for leg in LEGS for n in names.leg_joints[leg]]
+        self.qpos_idx = np.array([j.qposadr[0] for j in jnt])
+        self.qvel_idx = np.array([j.dofadr[0] for j in jnt])
+        self.act_idx = np.array([model.actuator(n).id for leg in LEGS for n in names.actuators[leg]])
+        free = model.joint(names.free_joint)
+        self.free_qpos = int(free.qposadr[0])
+        self.free_qvel = int(free.dofadr[0])
+        self.base_body = model.body(names.base_body).id
+        self.foot_geom = np.array([model.geom(names.foot_geoms[leg]).id for leg in LEGS])
+        self.foot_site = np.array([model.site(names.foot_sites[leg]).id for leg in LEGS])
+        self.trunk_geoms = np.array([model.geom(g).id for g in names.trunk_geoms])
+        self._geom_to_foot = {int(g): i for i, g in enumerate(self.foot_geom)}
+        self._force6 = np.zeros(6)
+
+    def set_state(
+        self,
+        data: mujoco.MjData,
+        base_pos: np.ndarray,
+        base_quat_xyzw: np.ndarray,
+        joint_pos: np.ndarray,
+        base_linvel_in_base: np.ndarray | None = None,
+        base_angvel_in_base: np.ndarray | None = None,
+        joint_vel: np.ndarray | None = None,
+    ) -> None:
+        """Write a robot state given in quadcrawl's conventions into ``data`` (then call mj_forward)."""
+        v6 = np.concatenate(
+            [
+                np.zeros(3) if base_linvel_in_base is None else base_linvel_in_base,
+                np.zeros(3) if base_angvel_in_base is None else base_angvel_in_base,
+            ]
+        )
+        qpos7, qvel6 = pin_free_to_mj(np.concatenate([base_pos, base_quat_xyzw]), v6)
+        data.qpos[self.free_qpos : self.free_qpos + 7] = qpos7
+        data.qvel[self.free_qvel : self.free_qvel + 6] = qvel6
+        data.qpos[self.qpos_idx] = joint_pos
+        data.qvel[self.qvel_idx] = 0.0 if joint_vel is None else joint_vel
+
+    def foot_forces(self, data: mujoco.MjData) -> np.ndarray:
+        """Contact forces on each foot (4, 3) [N], world frame, summed over the foot geom's contacts."""
+        out = np.zeros((4, 3))
+        for k in range(data.ncon):
+            c = data.contact[k]
+            i1 = self._geom_to_foot.get(int(c.geom1))
+            i2 = self._geom_to_foot.get(int(c.geom2))
+            if i1 is None and i2 is None:
+                continue
+            mujoco.mj_contactForce(self.model, data, k, self._force6)
+            f_world = c.frame.reshape(3, 3).T @ self._force6[:3]  # force of geom1 on geom2
+            if i2 is not None:
+                out[i2] += f_world
+            if i1 is not None:
+                out[i1] -= f_world
+        return out
+
+    def truth(self, data: mujoco.MjData) -> TruthState:
+        """The true state of the robot now."""
+        q, v = mj_free_to_pin(
+            data.qpos[self.free_qpos : self.free_qpos + 7], data.qvel[self.free_qvel : self.free_qvel + 6]
+        )
+        return TruthState(
+            t=float(data.time),
+            base_pos=q[:3],
+            base_quat_xyzw=q[3:7],
+            base_linvel_in_base=v[:3],
+            base_angvel_in_base=v[3:6],
+            joint_pos=data.qpos[self.qpos_idx].copy(),
+            joint_vel=data.qvel[self.qvel_idx].copy(),
+            joint_torque=data.actuator_force[self.act_idx].copy(),
+            foot_force_in_world=self.foot_forces(data),
+        )
+
+    def write_torques(self, data: mujoco.MjData, tau: np.ndarray) -> None:
+        """Joint torque commands (12,) [Nm] in leg order into the actuators' controls."""
+        data.ctrl[self.act_idx] = tau
+
+    def trunk_touches(self, data: mujoco.MjData) -> bool:
+        """Whether any trunk geom is in contact with anything."""
+        trunk = set(int(g) for g in self.trunk_geoms)
+        for k in range(data.ncon):
+            c = data.contact[k]
+            if int(c.geom1) in trunk or int(c.geom2) in trunk:
+                return True
+        return False
