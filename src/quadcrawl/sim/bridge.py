@@ -133,8 +133,8 @@ class MjRobotIO:
                 out[i1] -= f_world
         return out
 
-    def truth(self, data: mujoco.MjData) -> TruthState:
-        """The true state of the robot now."""
+    def truth(self, data: mujoco.MjData, foot_forces: bool = True) -> TruthState:
+        """The true state of the robot now; foot contact forces are zeros unless ``foot_forces``."""
         q, v = mj_free_to_pin(
             data.qpos[self.free_qpos : self.free_qpos + 7], data.qvel[self.free_qvel : self.free_qvel + 6]
         )
@@ -147,7 +147,7 @@ class MjRobotIO:
             joint_pos=data.qpos[self.qpos_idx].copy(),
             joint_vel=data.qvel[self.qvel_idx].copy(),
             joint_torque=data.actuator_force[self.act_idx].copy(),
-            foot_force_in_world=self.foot_forces(data),
+            foot_force_in_world=self.foot_forces(data) if foot_forces else np.zeros((4, 3)),
         )
 
     def write_torques(self, data: mujoco.MjData, tau: np.ndarray) -> None:

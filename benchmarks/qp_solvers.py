@@ -1,0 +1,158 @@
+"""Time quadprog, daqp and proxsuite on the GRF distribution QP of the trunk controller.
+
+Usage: ``python benchmarks/qp_solvers.py [--instances N] [--seed S] [--json]``
+
+Each solver is timed through :meth:`quadcrawl.control.grf_qp.GrfQp.solve`, i.e. with the problem build and
+the solver's Python wrapper exactly as the controller calls it at 250 Hz, on HyQ-like random instances
+(3 and 4 stance feet, flat or per-foot tilted normals). Also printed: the raw solver call alone on the
+prebuilt matrices, the largest constraint violation of ``C f >= b`` [N] and the largest force disagreement
+with quadprog [N].
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadcrawl.control.grf_qp import SOLVERS, GrfQp, friction_constraints
+from quadcrawl.errors import ConfigError
+
+MASS = 85.0  # [kg] HyQ
+G = 9.81  # [m/s^2]
+FEET_REL_COM = np.array(
+    [[0.37, 0.33, -0.55], [0.37, -0.33, -0.55], [-0.37, 0.33, -0.55], [-0.37, -0.33, -0.55]]
+)  # [m] LF, RF, LH, RH relative to the CoM
+MU = 0.8  # [-]
+F_MIN = 5.0  # [N]
+F_MAX = 1500.0  # [N]
+WEIGHTS = np.array([1.0, 1.0, 1.0, 10.0, 10.0, 10.0])  # S: torques [N m] weigh more (lever arms ~0.4 m)
+ALPHA = 1e-3  # [1/N^2]
+
+
+@dataclass(frozen=True)
+class Instance:
+    """One random QP: wrench_des (6,), contacts_rel_com (k, 3) [m], normals (k, 3)."""
+
+    wrench_des: np.ndarray
+    contacts_rel_com: np.ndarray
+    normals: np.ndarray
+
+
+def make_instances(n: int, k: int, tilted: bool, rng: np.random.Generator) -> list[Instance]:
+    """``n`` HyQ-like instances with ``k`` stance feet (3: a random swing leg removed).
+
+    ``tilted``: every foot gets its own random normal (~3 deg), so the constraint matrix is rebuilt on
+    every call; otherwise all normals are +z (flat ground, the cached constraint matrix is reused).
+    """
+    out = []
+    for _ in range(n):
+        legs = np.arange(4) if k == 4 else np.delete(np.arange(4), rng.integers(4))
+        r = FEET_REL_COM[legs] + rng.uniform(-0.04, 0.04, size=(k, 3))  # a few cm
+        tilt = np.column_stack((rng.normal(scale=0.05 if tilted else 0.0, size=(k, 2)), np.ones(k)))
+        normals = tilt / np.linalg.norm(tilt, axis=1, keepdims=True)
+        w_d = np.array([0.0, 0.0, MASS * G, 0.0, 0.0, 0.0])
+        w_d += np.concatenate((rng.normal(scale=30.0, size=3), rng.normal(scale=5.0, size=3)))
+        out.append(Instance(w_d, r, normals))
+    return out
+
+
+def bench_solver(solver: str, instances: list[Instance]) -> dict[str, object]:
+    """Time ``GrfQp.solve`` and the raw solver call; return the statistics and the forces (n, k, 3)."""
+    qp = GrfQp(solver)
+    args = (MU, F_MIN, F_MAX, WEIGHTS, ALPHA)
+    for inst in instances[:50]:  # warm-up (imports, workspace allocation)
+        qp.solve(inst.wrench_des, inst.contacts_rel_com, inst.normals, *args)
+    t_full = np.empty(len(instances))
+    t_raw = np.empty(len(instances))
+    forces = np.empty((len(instances), *instances[0].contacts_rel_com.shape))
+    statuses: dict[str, int] = {}
+    violation = 0.0
+    clock = time.perf_counter_ns
+    for i, inst in enumerate(instances):
+        t0 = clock()
+        sol = qp.solve(inst.wrench_des, inst.contacts_rel_com, inst.normals, *args)
+        t1 = clock()
+        t_full[i] = t1 - t0
+        ws = qp._workspaces[inst.contacts_rel_com.shape[0]]  # the matrices solve() just built
+        t0 = clock()
+        qp._run(ws)
+        t1 = clock()
+        t_raw[i] = t1 - t0
+        forces[i] = sol.forces
+        statuses[sol.status] = statuses.get(sol.status, 0) + 1
+        C, b = friction_constraints(inst.normals, MU, F_MIN, F_MAX)
+        violation = max(violation, float(np.max(b - C @ sol.forces.ravel())))
+    return {
+        "solver": solver,
+        "median_us": float(np.median(t_full) / 1e3),
+        "p99_us": float(np.percentile(t_full, 99) / 1e3),
+        "raw_median_us": float(np.median(t_raw) / 1e3),
+        "raw_p99_us": float(np.percentile(t_raw, 99) / 1e3),
+        "max_violation_N": max(violation, 0.0),
+        "statuses": statuses,
+        "forces": forces,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark; exit code 0, or 1 when a solver returned a non-optimal status."""
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--instances", type=int, default=5000, help="random instances per case")
+    parser.add_argument("--seed", type=int, default=0, help="random seed")
+    parser.add_argument("--json", action="store_true", help="print the results as JSON")
+    ns = parser.parse_args(argv)
+
+    rng = np.random.default_rng(ns.seed)
+    results = []
+    all_optimal = True
+    for k, tilted in ((4, False), (4, True), (3, False), (3, True)):
+        instances = make_instances(ns.instances, k, tilted, rng)
+        rows = []
+        for solver in SOLVERS:
+            try:
+                rows.append(bench_solver(solver, instances))
+            except ConfigError as exc:
+                print(f"skipping {solver}: {exc}", file=sys.stderr)
+        ref_forces = next((r["forces"] for r in rows if r["solver"] == "quadprog"), None)
+        for row in rows:
+            forces = row.pop("forces")
+            row["k"] = k
+            row["normals"] = "tilted" if tilted else "flat"
+            row["max_diff_vs_quadprog_N"] = (
+                float(np.max(np.abs(forces - ref_forces))) if ref_forces is not None else float("nan")
+            )
+            all_optimal &= set(row["statuses"]) == {"optimal"}
+        results.extend(rows)
+
+    if ns.json:
+        meta = {"python": platform.python_version(), "numpy": np.__version__, "machine": platform.machine()}
+        print(json.dumps({"meta": meta, "instances": ns.instances, "results": results}, indent=2))
+    else:
+        print(
+            f"GRF QP benchmark: {ns.instances} instances per k, mu={MU}, alpha={ALPHA}, S={WEIGHTS.tolist()}"
+        )
+        print("times in us per solve; 'solve' = GrfQp.solve (build + wrapper + solver), 'raw' = solver call")
+        header = f"{'k':>2} {'normals':<7} {'solver':<10} {'solve med':>9} {'solve p99':>9}"
+        print(
+            header
+            + f" {'raw med':>8} {'raw p99':>8} {'max viol [N]':>12} {'max diff vs qp [N]':>18}  statuses"
+        )
+        for r in results:
+            print(
+                f"{r['k']:>2} {r['normals']:<7} {r['solver']:<10} {r['median_us']:>9.1f} {r['p99_us']:>9.1f} "
+                f"{r['raw_median_us']:>8.1f} {r['raw_p99_us']:>8.1f} {r['max_violation_N']:>12.2e} "
+                f"{r['max_diff_vs_quadprog_N']:>18.2e}  {r['statuses']}"
+            )
+    return 0 if all_optimal else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""The simulated world of a scenario: HyQ, the terrain and the disturbances in one MuJoCo model.
+
+The world owns ``MjModel``/``MjData``; the controller only ever sees the :class:`~quadcrawl.interface.Sensors`
+that :meth:`World.sensors` returns, and hands back joint torques through :meth:`World.step`.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import mujoco
+import numpy as np
+
+from quadcrawl.config import SIM_DT
+from quadcrawl.interface import Sensors
+from quadcrawl.mathx.rotations import quat_xyzw_to_matrix
+from quadcrawl.robot.description import load_description
+from quadcrawl.robot.mjcf import add_robot
+from quadcrawl.robot.model import LegKinematics, RobotModel
+from quadcrawl.sim.bridge import MjRobotIO, TruthState
+from quadcrawl.sim.disturbances import Disturbances
+from quadcrawl.sim.scenario import Scenario
+from quadcrawl.sim.sensors import SensorModel
+from quadcrawl.sim.terrain import build_terrain
+
+__all__ = ["World"]
+
+log = logging.getLogger(__name__)
+
+
+def _yaw_quat_xyzw(yaw: float) -> np.ndarray:
+    return np.array([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
+
+
+class World:
+    """A compiled MuJoCo world for ``scenario`` with the robot standing at the start in ``posture``.
+
+    Random streams (terrain, disturbances, sensor noise) are spawned from the scenario's seed, so the same
+    scenario and seed give the same world and the same run.
+    """
+
+    def __init__(self, scenario: Scenario, posture: np.ndarray, robot: RobotModel | None = None) -> None:
+        self.scenario = scenario
+        desc = load_description(scenario.robot)
+        self.robot = robot or RobotModel(desc)
+        seeds = np.random.SeedSequence(scenario.seed).spawn(3)
+        rng_terrain, rng_dist, rng_sensors = (np.random.default_rng(s) for s in seeds)
+
+        spec = mujoco.MjSpec()
+        spec.modelname = f"quadcrawl-{scenario.name}"
+        spec.option.timestep = SIM_DT
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+        self.names = add_robot(spec, desc)
+        self.terrain = build_terrain(spec, scenario, rng_terrain)
+        self._add_scenery(spec)
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.io = MjRobotIO(self.model, self.names)
+        self.trunk_body = self.model.body(self.names.base_body).id
+        self.disturbances = Disturbances(scenario.disturbance, rng_dist, SIM_DT)
+        self.sensor_model = SensorModel(scenario.sensors, rng_sensors)
+        self._place_robot(np.asarray(posture, dtype=float))
+
+    # -- construction -------------------------------------------------------------------------------------
+    def _add_scenery(self, spec: mujoco.MjSpec) -> None:
+        spec.visual.global_.offwidth = 1280
+        spec.visual.global_.offheight = 720
+        spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+        spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+        spec.worldbody.add_light(name="sun", pos=[0, 0, 6], dir=[0.3, 0.2, -1], diffuse=[0.6, 0.6, 0.6])
+        trunk = spec.body(self.names.base_body)
+        trunk.add_camera(
+            name="follow",
+            mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,
+            pos=[-1.2, -2.6, 0.9],
+            xyaxes=[0.91, -0.42, 0, 0.14, 0.30, 0.94],
+        )
+
+    def _place_robot(self, posture: np.ndarray) -> None:
+        st = self.scenario.start
+        x, y = st.position
+        yaw = np.deg2rad(st.yaw_deg)
+        feet = LegKinematics(self.robot).foot_positions(posture)
+        R = quat_xyzw_to_matrix(_yaw_quat_xyzw(yaw))
+        feet_w = feet @ R.T + np.array([x, y, 0.0])
+        ground = np.array([float(self.terrain.ground_height_at(fx)) for fx in feet_w[:, 0]])
+        z = float(np.max(ground - feet_w[:, 2])) + self.robot.foot_radius
+        self.io.set_state(self.data, np.array([x, y, z]), _yaw_quat_xyzw(yaw), posture)
+        mujoco.mj_forward(self.model, self.data)
+        self.start_pos = np.array([x, y, z])
+
+    # -- stepping -----------------------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return float(self.data.time)
+
+    def truth(self, foot_forces: bool = False) -> TruthState:
+        """The true robot state (for metrics and the sensor model; never given to the controller)."""
+        return self.io.truth(self.data, foot_forces=foot_forces)
+
+    def sensors(self) -> Sensors:
+        """What the robot's sensors read now."""
+        need_feet = bool(self.scenario.sensors.foot_force_sensors)
+        return self.sensor_model.measure(self.io.truth(self.data, foot_forces=need_feet))
+
+    def step(self, tau: np.ndarray) -> None:
+        """Apply joint torques (12,) [Nm] and the disturbances, advance the physics by one tick."""
+        self.io.write_torques(self.data, tau)
+        self.disturbances.apply(self.model, self.data, self.trunk_body, self.time)
+        mujoco.mj_step(self.model, self.data)
+
+    def com_in_world(self) -> np.ndarray:
+        """True whole-robot CoM (3,) [m]."""
+        return self.data.subtree_com[self.trunk_body].copy()
+
+    def warnings(self) -> list[str]:
+        """MuJoCo's warnings raised so far (instabilities, contact buffer overflow, ...)."""
+        out = []
+        for i, w in enumerate(self.data.warning):
+            if w.number > 0:
+                out.append(f"MuJoCo warning {mujoco.mjtWarning(i).name}: {w.number} time(s)")
+        return out
