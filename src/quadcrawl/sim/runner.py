@@ -102,6 +102,7 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
     start_xy = world.start_pos[:2].copy()
 
     tick_s: list[float] = []
+    physics_s: list[float] = []
     com_err2: list[float] = []
     grf_err2: list[float] = []
     margins: list[float] = []
@@ -125,7 +126,9 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
         ratio = float(np.max(np.abs(ctrl.tau_demand) / limits))
         max_ratio = max(max_ratio, ratio)
         saturated_ticks += ratio > 1.0
+        t1 = time.perf_counter()
         world.step(tau)
+        physics_s.append(time.perf_counter() - t1)
         if k % dec == 0:
             truth = world.truth(foot_forces=True)
             com = world.com_in_world()
@@ -202,6 +205,7 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
         "wall_time_s": round(wall, 3),
         "realtime_factor": round(sim_time / wall, 3) if wall > 0 else None,
         "controller_tick_us": _stats_us(tick_s),
+        "physics_step_us": _stats_us(physics_s),
         "touchdowns": int(getattr(ctrl.planner, "touchdowns", 0)),
         "reflexes": {"step": None, "height": None},
         "final_pose": {

@@ -1,0 +1,41 @@
+"""``quadcrawl bench``: controller cost and simulation speed, measured on one fixed closed-loop run."""
+
+from __future__ import annotations
+
+import platform
+from typing import Any
+
+from quadcrawl.sim.runner import RunOptions, run_scenario
+from quadcrawl.sim.scenario import apply_overrides, load_scenario
+
+__all__ = ["BENCH_SCENARIO", "format_bench", "run_bench"]
+
+BENCH_SCENARIO = "stand"  # the fixed scenario (becomes the flat crawl once the crawl exists)
+
+
+def run_bench(duration_s: float = 10.0) -> dict[str, Any]:
+    """Run the bench scenario once and return its figures (times in microseconds)."""
+    scn = apply_overrides(load_scenario(BENCH_SCENARIO), duration_s=duration_s)
+    m = run_scenario(scn, RunOptions(write_log=False)).metrics
+    return {
+        "scenario": BENCH_SCENARIO,
+        "sim_time_s": m["sim_time_s"],
+        "controller_tick_us": m["controller_tick_us"],
+        "physics_step_us": m["physics_step_us"],
+        "realtime_factor": m["realtime_factor"],
+        "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+        "python": platform.python_version(),
+    }
+
+
+def format_bench(f: dict[str, Any]) -> str:
+    """Human-readable table of :func:`run_bench`'s figures."""
+    c, p = f["controller_tick_us"], f["physics_step_us"]
+    return "\n".join(
+        [
+            f"quadcrawl bench: scenario {f['scenario']!r}, {f['sim_time_s']} s simulated",
+            f"  controller tick  median {c['median']:8.1f} us   p99 {c['p99']:8.1f} us   max {c['max']:8.1f} us",
+            f"  physics step     median {p['median']:8.1f} us   p99 {p['p99']:8.1f} us   max {p['max']:8.1f} us",
+            f"  closed loop      {f['realtime_factor']}x real time",
+        ]
+    )

@@ -1,0 +1,220 @@
+"""Command line: ``quadcrawl run | list | bench | experiment | view``. A thin layer over factory functions.
+
+Exit status: 0 success, 1 the scenario's success criteria failed, 2 bad input (one line on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+
+from quadcrawl import __version__
+from quadcrawl.errors import QuadcrawlError
+
+__all__ = ["main"]
+
+EXPERIMENTS: dict[str, str] = {}  # name -> description; filled as the paper's figures are reproduced
+
+
+class _Progress:
+    """A one-line progress bar on stderr (only on a terminal)."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.t0 = time.perf_counter()
+        self.last = -1
+
+    def __call__(self, frac: float) -> None:
+        pct = int(frac * 100)
+        if pct == self.last:
+            return
+        self.last = pct
+        width = 30
+        filled = int(frac * width)
+        elapsed = time.perf_counter() - self.t0
+        eta = elapsed / frac - elapsed if frac > 0 else 0.0
+        bar = "#" * filled + "-" * (width - filled)
+        sys.stderr.write(f"\r{self.label} [{bar}] {pct:3d}%  {elapsed:5.1f}s elapsed, {eta:5.1f}s left ")
+        if frac >= 1.0:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="quadcrawl",
+        description="HyQ crawling over rough terrain in MuJoCo (Focchi et al.'s heuristic framework).",
+    )
+    p.add_argument("--version", action="version", version=f"quadcrawl {__version__}")
+    p.add_argument("-v", "--verbose", action="store_true", help="log progress of the library (INFO)")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    r = sub.add_parser("run", help="run a scenario headless and write its metrics",
+                       description="Run a scenario (a built-in name or a TOML file) headless. Writes "
+                       "DIR/metrics.json and DIR/log.npz (and DIR/video.mp4 with --video). Exit 0 when "
+                       "the scenario's success criteria hold, 1 when not, 2 for bad input.")
+    r.add_argument("scenario", help="built-in scenario name (see 'quadcrawl list') or path to a .toml file")
+    r.add_argument("--seed", type=int, help="random seed (terrain, disturbances, sensor noise)")
+    r.add_argument("--duration", type=float, help="simulated duration [s] (overrides duration_s)")
+    r.add_argument("--perception", choices=["blind", "vision", "auto"], help="perception mode")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario field, e.g. controller.kp_joint=300 or command.vx=0.05")
+    r.add_argument("--out", type=Path, help="output folder (default runs/SCENARIO)")
+    r.add_argument("--video", action="store_true", help="write DIR/video.mp4 from a camera following the robot")
+    r.add_argument("--json", action="store_true", help="print the metrics JSON as the last line of stdout")
+    r.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+
+    sub.add_parser("list", help="list the built-in scenarios and experiments")
+
+    b = sub.add_parser("bench", help="measure controller cost and simulation speed on a fixed scenario")
+    b.add_argument("--json", action="store_true", help="print the figures as JSON on the last line")
+    b.add_argument("--duration", type=float, default=10.0, help="simulated seconds to run (default 10)")
+
+    e = sub.add_parser("experiment", help="reproduce a figure or table of the paper")
+    e.add_argument("name", help="experiment name, or 'all'")
+    e.add_argument("--out", type=Path, default=Path("runs/experiments"), help="output folder")
+
+    v = sub.add_parser("view", help="open the MuJoCo viewer on a scenario (needs a display)")
+    v.add_argument("scenario")
+    v.add_argument("--seed", type=int)
+    return p
+
+
+def _load(args) -> object:
+    from quadcrawl.sim.scenario import apply_overrides, load_scenario
+
+    scn = load_scenario(args.scenario)
+    return apply_overrides(
+        scn,
+        seed=getattr(args, "seed", None),
+        duration_s=getattr(args, "duration", None),
+        perception_mode=getattr(args, "perception", None),
+        sets=getattr(args, "set", ()) or (),
+    )
+
+
+def _summary(m: dict) -> str:
+    status = "SUCCESS" if m["success"] else "FAILED"
+    lines = [
+        f"{m['scenario']} (seed {m['seed']}): {status}; fell={m['fell']}, goal_reached={m['goal_reached']}",
+        f"  distance {m['distance_m']:.3f} m, mean speed {m['mean_speed_mps']:.3f} m/s, "
+        f"sim {m['sim_time_s']:.1f} s in {m['wall_time_s']:.1f} s ({m['realtime_factor']}x real time)",
+        f"  CoM tracking rms {m['com_tracking_rms_m']} m, GRF tracking rms {m['grf_tracking_rms_n']} N, "
+        f"max torque ratio {m['max_torque_ratio']}, min stability margin {m['min_stability_margin_m']} m",
+        f"  controller tick median {m['controller_tick_us']['median']} us, "
+        f"p99 {m['controller_tick_us']['p99']} us",
+    ]
+    lines += [f"  warning: {w}" for w in m["warnings"]]
+    return "\n".join(lines)
+
+
+def _cmd_run(args) -> int:
+    from quadcrawl.sim.runner import RunOptions, run_scenario
+
+    scn = _load(args)
+    out = args.out or Path("runs") / scn.name
+    progress = None
+    if not args.quiet and sys.stderr.isatty():
+        progress = _Progress(scn.name)
+    res = run_scenario(scn, RunOptions(out_dir=out, video=args.video, progress=progress))
+    m = res.metrics
+    if not args.quiet:
+        print(_summary(m))
+        print(f"  wrote {out / 'metrics.json'}" + (f", {out / 'video.mp4'}" if args.video else ""))
+    if args.json:
+        print(json.dumps(m))
+    return 0 if m["success"] else 1
+
+
+def _cmd_list(_args) -> int:
+    from quadcrawl.sim.scenario import builtin_scenarios
+
+    print("scenarios:")
+    for name, desc in sorted(builtin_scenarios().items()):
+        print(f"  {name:<20} {desc}")
+    print("experiments:")
+    if not EXPERIMENTS:
+        print("  (none yet: the paper's figures arrive with the crawl milestones)")
+    for name, desc in sorted(EXPERIMENTS.items()):
+        print(f"  {name:<20} {desc}")
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    from quadcrawl.bench import format_bench, run_bench
+
+    if args.duration <= 0:
+        raise QuadcrawlError(f"--duration: {args.duration} must be > 0")
+    figures = run_bench(duration_s=args.duration)
+    print(format_bench(figures))
+    if args.json:
+        print(json.dumps(figures))
+    return 0
+
+
+def _cmd_experiment(args) -> int:
+    names = ", ".join(sorted(EXPERIMENTS)) or "none yet"
+    if args.name != "all" and args.name not in EXPERIMENTS:
+        raise QuadcrawlError(f"experiment {args.name!r}: unknown (available: {names})")
+    if not EXPERIMENTS:
+        print("no experiments are implemented yet")
+    return 0
+
+
+def _cmd_view(args) -> int:
+    if sys.platform.startswith("linux") and not os.environ.get("DISPLAY") and not os.environ.get(
+        "WAYLAND_DISPLAY"
+    ):
+        raise QuadcrawlError(
+            "view: no display found (DISPLAY is not set); use 'quadcrawl run SCENARIO --video' to watch a run"
+        )
+    import mujoco.viewer
+
+    from quadcrawl.config import ControllerParams
+    from quadcrawl.sim.runner import make_controller
+    from quadcrawl.sim.world import World
+
+    scn = _load(args)
+    ctrl = make_controller(ControllerParams.from_table(scn.controller))
+    world = World(scn, ctrl.posture, robot=ctrl.robot)
+    with mujoco.viewer.launch_passive(world.model, world.data) as viewer:
+        while viewer.is_running() and world.time < scn.duration_s:
+            t0 = time.perf_counter()
+            world.step(ctrl.step(world.sensors()))
+            viewer.sync()
+            time.sleep(max(0.0, world.model.opt.timestep - (time.perf_counter() - t0)))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``quadcrawl`` command."""
+    args = _parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(name)s: %(levelname)s: %(message)s")
+    handlers = {
+        "run": _cmd_run,
+        "list": _cmd_list,
+        "bench": _cmd_bench,
+        "experiment": _cmd_experiment,
+        "view": _cmd_view,
+    }
+    try:
+        return handlers[args.command](args)
+    except QuadcrawlError as exc:
+        print(f"quadcrawl: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"quadcrawl: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("quadcrawl: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
