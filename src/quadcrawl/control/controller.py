@@ -19,7 +19,7 @@ from quadcrawl.config import ControllerParams
 from quadcrawl.control.trunk import TrunkController, TrunkOutput
 from quadcrawl.estimation.contact import contact_flags, estimate_grf
 from quadcrawl.interface import Sensors
-from quadcrawl.mathx.rotations import matrix_to_rpy, quat_xyzw_to_matrix
+from quadcrawl.mathx.rotations import cross, matrix_to_rpy, quat_xyzw_to_matrix
 from quadcrawl.planning.stand import PlannerOutput, StandPlanner
 from quadcrawl.robot.model import LegKinematics, RobotModel
 
@@ -140,8 +140,8 @@ class Controller:
         ik = self.kin.inverse(feet_in_base, self.q_des)
         self.q_des = ik.q
         # Eq. (3): foot velocity relative to the trunk = -(trunk motion) seen at the foot, plus the foot's own.
-        base_vel_des = ref.com_vel - np.cross(ref.omega, com_off_world)
-        rel_vel_world = plan.feet_vel - base_vel_des - np.cross(ref.omega, plan.feet_pos - base_des)
+        base_vel_des = ref.com_vel - cross(ref.omega, com_off_world)
+        rel_vel_world = plan.feet_vel - base_vel_des - cross(ref.omega, plan.feet_pos - base_des)
         self.qd_des = self.kin.joint_velocities(ik.jacobians, rel_vel_world @ R_d)  # eq. (4)
 
     def _trunk_tick(self, s: Sensors) -> None:

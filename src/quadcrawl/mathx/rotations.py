@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["quat_xyzw_to_matrix", "matrix_to_rpy", "rpy_to_matrix_zyx", "skew", "rotation_error"]
+__all__ = [
+    "cross",
+    "matrix_to_rpy",
+    "quat_xyzw_to_matrix",
+    "rotation_error",
+    "rpy_to_matrix_zyx",
+    "skew",
+]
 
 
 def quat_xyzw_to_matrix(q: np.ndarray) -> np.ndarray:
@@ -60,3 +67,11 @@ def rotation_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
         a = M[:, k] / np.sqrt(max(M[k, k], 1e-12))
         return angle * a
     return angle / (2.0 * s) * axis
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of 3-vectors or stacks (..., 3); much cheaper than ``np.cross`` for small arrays."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+

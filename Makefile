@@ -1,0 +1,30 @@
+# Set-up and entry points. `make demo` and `make test` each create .venv and install everything first.
+PYTHON ?= python3
+VENV := .venv
+STAMP := $(VENV)/.installed-stamp
+
+.PHONY: demo test test-all lint bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(VENV)/bin/python -m pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+demo: $(STAMP)  ## HyQ standing (and taking pushes), with a video: runs/demo/video.mp4
+	$(VENV)/bin/quadcrawl run push --video --out runs/demo
+
+test: $(STAMP)  ## the CI suite: everything but the long simulations marked slow
+	$(VENV)/bin/python -m pytest -m "not slow" -q
+
+test-all: $(STAMP)  ## every test, long simulations included
+	$(VENV)/bin/python -m pytest -q
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check src tests benchmarks
+
+bench: $(STAMP)
+	$(VENV)/bin/quadcrawl bench
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache
