@@ -152,7 +152,6 @@ def add_robot(spec: mujoco.MjSpec, desc: RobotDescription) -> MjRobotNames:
 
     Every moving URDF joint gets a torque motor (gear 1) whose control and force range is the URDF effort.
     """
-    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     spec.compiler.degree = False  # joint ranges (and any Euler angles in this spec) are in radians
     sites: dict[str, str] = {}
     joint_to_actuator: dict[str, str] = {}
@@ -187,7 +186,7 @@ def add_robot(spec: mujoco.MjSpec, desc: RobotDescription) -> MjRobotNames:
             joint_to_actuator[joint.name] = joint.name
         all_geoms[name] = _add_collisions(body, desc, merged, moving, joint is None)
         for flink, fpos, frot in merged.frames[1:]:
-            body.add_site(name=flink, pos=fpos, quat=_quat(frot), size=[0.01, 0, 0])
+            body.add_site(name=flink, pos=fpos, quat=_quat(frot), size=[0.01, 0, 0], rgba=[0, 0, 0, 0])
             sites[flink] = name
         for j, jpos, jrot in moving:
             build(body, j.child, j, jpos + jrot @ j.pos, jrot @ j.rot)

@@ -86,6 +86,8 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
     opts = options or RunOptions()
     _check_supported(scenario)
     params = ControllerParams.from_table(scenario.controller)
+    if opts.out_dir is not None:
+        Path(opts.out_dir).mkdir(parents=True, exist_ok=True)  # fail before simulating, not after
     ctrl = make_controller(params)
     world = World(scenario, ctrl.posture, robot=ctrl.robot)
     renderer = None
