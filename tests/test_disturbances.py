@@ -60,7 +60,7 @@ def test_push_is_active_only_in_its_window() -> None:
         (1.999, 0.0),
         (2.0, 100.0),
         (2.15, 100.0),
-        (2.2999, 100.0),
+        (2.299, 100.0),  # the last 1 ms tick of the window (windows are on the tick grid, +-dt/2)
         (2.3, 0.0),
         (5, 0),
     ]:

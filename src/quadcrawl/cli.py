@@ -54,18 +54,28 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("-v", "--verbose", action="store_true", help="log progress of the library (INFO)")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    r = sub.add_parser("run", help="run a scenario headless and write its metrics",
-                       description="Run a scenario (a built-in name or a TOML file) headless. Writes "
-                       "DIR/metrics.json and DIR/log.npz (and DIR/video.mp4 with --video). Exit 0 when "
-                       "the scenario's success criteria hold, 1 when not, 2 for bad input.")
+    r = sub.add_parser(
+        "run",
+        help="run a scenario headless and write its metrics",
+        description="Run a scenario (a built-in name or a TOML file) headless. Writes "
+        "DIR/metrics.json and DIR/log.npz (and DIR/video.mp4 with --video). Exit 0 when "
+        "the scenario's success criteria hold, 1 when not, 2 for bad input.",
+    )
     r.add_argument("scenario", help="built-in scenario name (see 'quadcrawl list') or path to a .toml file")
     r.add_argument("--seed", type=int, help="random seed (terrain, disturbances, sensor noise)")
     r.add_argument("--duration", type=float, help="simulated duration [s] (overrides duration_s)")
     r.add_argument("--perception", choices=["blind", "vision", "auto"], help="perception mode")
-    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario field, e.g. controller.kp_joint=300 or command.vx=0.05")
+    r.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario field, e.g. controller.kp_joint=300 or command.vx=0.05",
+    )
     r.add_argument("--out", type=Path, help="output folder (default runs/SCENARIO)")
-    r.add_argument("--video", action="store_true", help="write DIR/video.mp4 from a camera following the robot")
+    r.add_argument(
+        "--video", action="store_true", help="write DIR/video.mp4 from a camera following the robot"
+    )
     r.add_argument("--json", action="store_true", help="print the metrics JSON as the last line of stdout")
     r.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
 
@@ -167,8 +177,10 @@ def _cmd_experiment(args) -> int:
 
 
 def _cmd_view(args) -> int:
-    if sys.platform.startswith("linux") and not os.environ.get("DISPLAY") and not os.environ.get(
-        "WAYLAND_DISPLAY"
+    if (
+        sys.platform.startswith("linux")
+        and not os.environ.get("DISPLAY")
+        and not os.environ.get("WAYLAND_DISPLAY")
     ):
         raise QuadcrawlError(
             "view: no display found (DISPLAY is not set); use 'quadcrawl run SCENARIO --video' to watch a run"
@@ -194,8 +206,9 @@ def _cmd_view(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``quadcrawl`` command."""
     args = _parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(name)s: %(levelname)s: %(message)s")
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING, format="%(name)s: %(levelname)s: %(message)s"
+    )
     handlers = {
         "run": _cmd_run,
         "list": _cmd_list,

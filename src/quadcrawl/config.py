@@ -90,9 +90,7 @@ class ControllerParams:
         values: dict[str, Any] = {}
         for key, raw in table.items():
             if key not in fields:
-                raise ConfigError(
-                    f"controller.{key}: unknown parameter (known: {', '.join(sorted(fields))})"
-                )
+                raise ConfigError(f"controller.{key}: unknown parameter (known: {', '.join(sorted(fields))})")
             values[key] = _coerce(f"controller.{key}", raw, hints[key])
         return cls(**values)
 

@@ -66,8 +66,14 @@ class Controller:
         self.planner = planner or StandPlanner()
         self.data = robot.model.createData()
         self.kin = LegKinematics(robot)
-        self.posture = np.array([*self.params.posture_front, *self.params.posture_front,
-                                 *self.params.posture_hind, *self.params.posture_hind])
+        self.posture = np.array(
+            [
+                *self.params.posture_front,
+                *self.params.posture_front,
+                *self.params.posture_hind,
+                *self.params.posture_hind,
+            ]
+        )
         q0 = robot.q_pin(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), self.posture)
         pin.ccrba(robot.model, self.data, q0, np.zeros(robot.nv))
         inertia_com = self.data.Ig.inertia.copy()

@@ -54,7 +54,9 @@ class TrunkController:
     def __init__(self, params: ControllerParams, mass: float, inertia_com: np.ndarray) -> None:
         self.params = params
         self.mass = mass  # [kg] whole robot
-        self.inertia_com = inertia_com  # (3, 3) [kg m^2] centroidal inertia (base-aligned) used for feed-forward
+        self.inertia_com = (
+            inertia_com  # (3, 3) [kg m^2] centroidal inertia (base-aligned) used for feed-forward
+        )
         self.qp = GrfQp(params.qp_solver)
         self.kp_com = np.array(params.kp_com)
         self.kd_com = np.array(params.kd_com)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 __all__ = [
     "cross",
@@ -28,7 +29,14 @@ def quat_xyzw_to_matrix(q: np.ndarray) -> np.ndarray:
 
 def rpy_to_matrix_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """R = Rz(yaw) Ry(pitch) Rx(roll) (3, 3) from roll, pitch, yaw [rad]."""
-    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    cr, sr, cp, sp, cy, sy = (
+        np.cos(roll),
+        np.sin(roll),
+        np.cos(pitch),
+        np.sin(pitch),
+        np.cos(yaw),
+        np.sin(yaw),
+    )
     return np.array(
         [
             [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
@@ -52,26 +60,14 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 
 def rotation_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """Orientation error (3,) [rad] in the world frame: the rotation vector of R_des R^T."""
-    E = R_des @ R.T
-    cos = np.clip((np.trace(E) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.arccos(cos)
-    axis = np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
-    s = np.sin(angle)
-    if s < 1e-9:
-        if angle < 1e-6:
-            return 0.5 * axis
-        # angle near pi: axis from the symmetric part
-        M = (E + np.eye(3)) / 2.0
-        k = int(np.argmax(np.diag(M)))
-        a = M[:, k] / np.sqrt(max(M[k, k], 1e-12))
-        return angle * a
-    return angle / (2.0 * s) * axis
+    """Orientation error (3,) [rad] in the world frame: the rotation vector log(R_des R^T).
 
+    Pinocchio's log3 is used: it stays accurate near a half turn, where the arccos of the trace does not.
+    """
+    return pin.log3(R_des @ R.T)
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of 3-vectors or stacks (..., 3); much cheaper than ``np.cross`` for small arrays."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-

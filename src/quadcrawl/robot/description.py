@@ -240,9 +240,7 @@ def load_description(robot: str = "hyq") -> RobotDescription:
         raise ConfigError(f"robot {robot!r}: unknown (available: 'hyq')")
     path = hyq_urdf_path()
     root, links, joints = _parse_urdf(path)
-    leg_joints = {
-        leg: tuple(f"{leg.lower()}_{j.lower()}_joint" for j in LEG_JOINTS) for leg in LEGS
-    }
+    leg_joints = {leg: tuple(f"{leg.lower()}_{j.lower()}_joint" for j in LEG_JOINTS) for leg in LEGS}
     for names in leg_joints.values():
         for n in names:
             if n not in joints:

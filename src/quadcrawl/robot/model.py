@@ -35,7 +35,9 @@ class RobotModel:
         self.joint_names: tuple[str, ...] = tuple(names)
         self.q_idx = np.array([self.model.joints[j].idx_q for j in jids])
         self.v_idx = np.array([self.model.joints[j].idx_v for j in jids])
-        self.foot_frame_ids = np.array([self.model.getFrameId(self.desc.foot_link_names[leg]) for leg in LEGS])
+        self.foot_frame_ids = np.array(
+            [self.model.getFrameId(self.desc.foot_link_names[leg]) for leg in LEGS]
+        )
         self.torque_limits = np.array([self.desc.joints[n].effort for n in names])
         self.joint_lower = np.array([self.desc.joints[n].lower for n in names])
         self.joint_upper = np.array([self.desc.joints[n].upper for n in names])
@@ -52,7 +54,9 @@ class RobotModel:
         q[self.q_idx] = q_joints
         return q
 
-    def v_pin(self, v_base_in_base: np.ndarray, w_base_in_base: np.ndarray, qd_joints: np.ndarray) -> np.ndarray:
+    def v_pin(
+        self, v_base_in_base: np.ndarray, w_base_in_base: np.ndarray, qd_joints: np.ndarray
+    ) -> np.ndarray:
         """Pinocchio velocity (nv,): base twist in the base frame [m/s, rad/s], joint rates (12,) [rad/s]."""
         v = np.empty(self.nv)
         v[:3] = v_base_in_base

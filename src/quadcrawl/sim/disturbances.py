@@ -137,7 +137,10 @@ class Disturbances:
             if isinstance(item, Wrench):
                 active.append((point, vector, torque))
             elif isinstance(item, Push):
-                if item.t <= t < item.t + item.duration_s:
+                # Half a tick of slack: the simulator's time is a sum of dt steps and drifts by rounding
+                # (2000 steps of 1 ms read 1.9999999999998905 s), which must not delay a push by a tick.
+                eps = 0.5 * self.dt
+                if item.t - eps <= t < item.t + item.duration_s - eps:
                     active.append((point, vector, torque))
             elif isinstance(item, RandomSteps):
                 active.append((point, self._random[i].magnitude_at(t) * vector, torque))

@@ -114,8 +114,21 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
     fell = False
     fall_reason = ""
     goal_time: float | None = None
-    series: dict[str, list] = {k: [] for k in ("t", "com", "com_des", "base_pos", "rpy", "tau", "grf_des",
-                                                  "grf_true", "contacts", "dist_force")}
+    series: dict[str, list] = {
+        k: []
+        for k in (
+            "t",
+            "com",
+            "com_des",
+            "base_pos",
+            "rpy",
+            "tau",
+            "grf_des",
+            "grf_true",
+            "contacts",
+            "dist_force",
+        )
+    }
     next_frame_t = 0.0
     wall0 = time.perf_counter()
     progress_every = max(1, n_ticks // 200)
