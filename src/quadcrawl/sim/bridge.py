@@ -134,16 +134,23 @@ class MjRobotIO:
         return out
 
     def truth(self, data: mujoco.MjData, foot_forces: bool = True) -> TruthState:
-        """The true state of the robot now; foot contact forces are zeros unless ``foot_forces``."""
-        q, v = mj_free_to_pin(
-            data.qpos[self.free_qpos : self.free_qpos + 7], data.qvel[self.free_qvel : self.free_qvel + 6]
-        )
+        """The true state of the robot now; foot contact forces are zeros unless ``foot_forces``.
+
+        Same conversion as :func:`mj_free_to_pin`, with MuJoCo's C helpers (this runs every tick).
+        """
+        qpos = data.qpos[self.free_qpos : self.free_qpos + 7]
+        qvel = data.qvel[self.free_qvel : self.free_qvel + 6]
+        quat_wxyz = qpos[3:7]
+        inv = np.empty(4)
+        mujoco.mju_negQuat(inv, quat_wxyz)
+        v_base = np.empty(3)
+        mujoco.mju_rotVecQuat(v_base, qvel[:3], inv)  # world -> base frame
         return TruthState(
             t=float(data.time),
-            base_pos=q[:3],
-            base_quat_xyzw=q[3:7],
-            base_linvel_in_base=v[:3],
-            base_angvel_in_base=v[3:6],
+            base_pos=qpos[:3].copy(),
+            base_quat_xyzw=quat_wxyz[[1, 2, 3, 0]],
+            base_linvel_in_base=v_base,
+            base_angvel_in_base=qvel[3:6].copy(),
             joint_pos=data.qpos[self.qpos_idx].copy(),
             joint_vel=data.qvel[self.qvel_idx].copy(),
             joint_torque=data.actuator_force[self.act_idx].copy(),

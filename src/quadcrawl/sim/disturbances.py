@@ -177,6 +177,8 @@ class Disturbances:
         applies it.
         """
         del model  # the pose comes from data; the signature matches the other sim components
+        if not self.items:
+            return  # nothing to apply; xfrc_applied stays zero and so do the last_* records
         R_WB = data.xmat[trunk_body_id].reshape(3, 3)
         p_WB = data.xpos[trunk_body_id].copy()
         force, torque_about_base, _ = self.wrench_at(t, R_WB, p_WB)
