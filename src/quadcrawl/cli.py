@@ -18,8 +18,6 @@ from quadcrawl.errors import QuadcrawlError
 
 __all__ = ["main"]
 
-EXPERIMENTS: dict[str, str] = {}  # name -> description; filled as the paper's figures are reproduced
-
 
 class _Progress:
     """A one-line progress bar on stderr (only on a terminal)."""
@@ -147,11 +145,11 @@ def _cmd_list(_args) -> int:
     print("scenarios:")
     for name, desc in sorted(builtin_scenarios().items()):
         print(f"  {name:<20} {desc}")
+    from quadcrawl.experiments import EXPERIMENTS
+
     print("experiments:")
-    if not EXPERIMENTS:
-        print("  (none yet: the paper's figures arrive with the crawl milestones)")
-    for name, desc in sorted(EXPERIMENTS.items()):
-        print(f"  {name:<20} {desc}")
+    for name, exp in sorted(EXPERIMENTS.items()):
+        print(f"  {name:<20} {exp.description}")
     return 0
 
 
@@ -168,12 +166,22 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_experiment(args) -> int:
-    names = ", ".join(sorted(EXPERIMENTS)) or "none yet"
-    if args.name != "all" and args.name not in EXPERIMENTS:
-        raise QuadcrawlError(f"experiment {args.name!r}: unknown (available: {names})")
-    if not EXPERIMENTS:
-        print("no experiments are implemented yet")
-    return 0
+    from quadcrawl.experiments import EXPERIMENTS, get_experiment, run_experiment
+
+    names = sorted(EXPERIMENTS) if args.name == "all" else [get_experiment(args.name).name]
+    ok = True
+    for name in names:
+        res = run_experiment(name, args.out)
+        print(f"== {name}: {res.summary}")
+        for key, value in res.numbers.items():
+            paper = res.paper.get(key)
+            print(f"  {key}: {value}" + (f"   (paper: {paper})" if paper is not None else ""))
+        for key, value in res.paper.items():
+            if key not in res.numbers:
+                print(f"  paper, {key}: {value}")
+        print(f"  wrote {', '.join(res.files)}")
+        ok = ok and res.passed is not False
+    return 0 if ok else 1
 
 
 def _cmd_view(args) -> int:

@@ -1,1 +1,91 @@
-"""quadcrawl.experiments."""
+"""Reproductions of the paper's figures and tables: a registry of named experiments.
+
+Each experiment module defines one `Experiment` (``EXPERIMENT``) whose ``run(out_dir)`` writes its plots and
+returns an `ExperimentResult`; `run_experiment` gives it a folder ``out_dir/<name>/`` and writes
+``numbers.json`` there. Experiment modules import only numpy at module level (matplotlib inside ``run``), so
+importing this registry stays cheap.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from quadcrawl.errors import QuadcrawlError
+
+__all__ = ["EXPERIMENTS", "Experiment", "ExperimentResult", "get_experiment", "run_experiment"]
+
+
+@dataclass(frozen=True)
+class ExperimentResult:
+    """What an experiment measured, next to what the paper reports.
+
+    numbers: measured values (JSON-serialisable: floats, ints, bools, strings, lists, dicts);
+    paper: the paper's values or claims for comparison (strings allowed);
+    files: paths of the plots / JSON the experiment wrote;
+    passed: whether the reproduction meets its own check, None where there is no pass/fail criterion.
+    """
+
+    name: str
+    numbers: dict
+    paper: dict
+    files: list[str] = field(default_factory=list)
+    passed: bool | None = None
+    summary: str = ""
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A named reproduction: ``run(out_dir)`` writes its files under ``out_dir`` (which exists)."""
+
+    name: str
+    description: str
+    run: Callable[[Path], ExperimentResult]
+
+
+# Imported after the classes above: each experiment module imports them from this (partly initialised) package.
+from quadcrawl.experiments import rescheduling as _rescheduling  # noqa: E402
+
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_rescheduling.EXPERIMENT,)}
+
+
+def get_experiment(name: str) -> Experiment:
+    """The registered experiment called ``name``; QuadcrawlError naming the available ones otherwise."""
+    try:
+        return EXPERIMENTS[name]
+    except KeyError:
+        names = ", ".join(sorted(EXPERIMENTS)) or "none"
+        raise QuadcrawlError(f"experiment {name!r}: unknown (available: {names})") from None
+
+
+def run_experiment(name: str, out_dir: Path | str) -> ExperimentResult:
+    """Run experiment ``name`` in ``out_dir/name/`` (created) and write ``numbers.json`` there.
+
+    numbers.json holds name, numbers, paper, files (relative to that folder where possible), passed and
+    summary. The returned result lists numbers.json among its files.
+    """
+    exp = get_experiment(name)
+    folder = Path(out_dir) / exp.name
+    folder.mkdir(parents=True, exist_ok=True)
+    result = exp.run(folder)
+    json_path = folder / "numbers.json"
+    files = [*result.files, str(json_path)]
+
+    def _rel(p: str) -> str:
+        try:
+            return str(Path(p).relative_to(folder))
+        except ValueError:
+            return p
+
+    payload = {
+        "name": result.name,
+        "numbers": result.numbers,
+        "paper": result.paper,
+        "files": [_rel(p) for p in files],
+        "passed": result.passed,
+        "summary": result.summary,
+    }
+    json_path.write_text(json.dumps(payload, indent=2, allow_nan=False) + "\n")
+    return replace(result, files=files)

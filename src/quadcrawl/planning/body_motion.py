@@ -1,0 +1,132 @@
+"""Body motion phase (Section III, Figs. 4 and 6): the CoM and trunk-orientation targets of the next move,
+computed from the *actual* state at touchdown, and their quintic trajectories.
+
+- CoM target: projected into the future support triangle (the three legs that stay down while the next
+  leg swings), at distance ``d`` from the middle of the diagonal edge, towards the triangle's inside
+  (Fig. 6 right); lifted to the robot height h_r above the terrain plane with the slope scaling of eq. (2).
+- Orientation target: roll and pitch of the terrain plane, yaw aligned with the average line of the
+  ipsilateral feet (Fig. 4 right).
+- Trajectories: quintics with zero boundary velocity and acceleration (Section III).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadcrawl.estimation.terrain_plane import PlaneFit
+from quadcrawl.mathx.quintic import Quintic
+from quadcrawl.mathx.rotations import rpy_to_matrix_zyx
+
+__all__ = [
+    "BodyMotion",
+    "com_target_on_slope",
+    "diagonal_legs",
+    "euler_rates_to_omega",
+    "robot_height",
+    "support_triangle_target",
+    "yaw_from_ipsilateral_feet",
+]
+
+# Leg indices in quadcrawl's order LEGS = (LF, RF, LH, RH).
+LF, RF, LH, RH = 0, 1, 2, 3
+_DIAGONAL_OF = {LF: RH, RH: LF, RF: LH, LH: RF}
+
+
+def diagonal_legs(swing_leg: int) -> tuple[int, int]:
+    """The two legs that form the diagonal edge of the support triangle left when ``swing_leg`` lifts
+    (the legs adjacent to it: e.g. RF and LH for RH), ordered (front, hind)."""
+    opposite = _DIAGONAL_OF[swing_leg]
+    pair = tuple(sorted(i for i in range(4) if i not in (swing_leg, opposite)))
+    return pair[0], pair[1]
+
+
+def support_triangle_target(feet_xy: np.ndarray, swing_leg: int, d: float) -> np.ndarray:
+    """Projected CoM target (2,) [m] inside the future support triangle (Fig. 6 right).
+
+    feet_xy (4, 2) [m] feet positions (world X, Y), ``swing_leg`` the next leg to swing, ``d`` [m] the
+    distance from the middle of the diagonal edge, along the edge's normal towards the third foot.
+    """
+    a, b = diagonal_legs(swing_leg)
+    third = _DIAGONAL_OF[swing_leg]
+    pa, pb, pc = feet_xy[a], feet_xy[b], feet_xy[third]
+    mid = 0.5 * (pa + pb)
+    edge = pb - pa
+    normal = np.array([-edge[1], edge[0]])
+    norm = np.linalg.norm(normal)
+    if norm < 1e-9:  # degenerate (feet on top of each other): go towards the third foot
+        towards = pc - mid
+        n = np.linalg.norm(towards)
+        return mid if n < 1e-9 else mid + d * towards / n
+    normal /= norm
+    if normal @ (pc - mid) < 0:
+        normal = -normal
+    return mid + d * normal
+
+
+def yaw_from_ipsilateral_feet(feet: np.ndarray) -> float:
+    """Target yaw [rad] (Fig. 4 right): the heading of v_avg, the mean of the hind-to-front lines of the
+    left (LH->LF) and the right (RH->RF) feet, in the world X-Y plane."""
+    v = (feet[LF, :2] - feet[LH, :2]) + (feet[RF, :2] - feet[RH, :2])
+    return float(np.arctan2(v[1], v[0]))
+
+
+def robot_height(feet_stance: np.ndarray, com: np.ndarray, normal: np.ndarray) -> float:
+    """Eq. (1): the robot height h_r [m], distance of the CoM from the terrain plane along its normal,
+    averaged over the stance feet (c_st, 3) [m] (world frame)."""
+    return float(np.mean((com - feet_stance) @ normal))
+
+
+def com_target_on_slope(proj_xy: np.ndarray, plane: PlaneFit, height: float) -> np.ndarray:
+    """Eq. (2): CoM target (3,) [m] above the projected target ``proj_xy`` (2,): the point of the terrain
+    plane under it, raised by h_r / cos(alpha) along e_z, alpha the angle between e_z and n_t."""
+    n, p0 = plane.normal, plane.point
+    # z of the plane at proj_xy: n . (x - p0) = 0
+    z_plane = p0[2] - (n[0] * (proj_xy[0] - p0[0]) + n[1] * (proj_xy[1] - p0[1])) / n[2]
+    cos_alpha = n[2]  # eq. (2): cos(alpha) = e_z^T n_t
+    return np.array([proj_xy[0], proj_xy[1], z_plane + height / cos_alpha])
+
+
+def euler_rates_to_omega(rpy: np.ndarray, rpy_dot: np.ndarray) -> np.ndarray:
+    """World-frame angular velocity (3,) [rad/s] of ZYX Euler angles (roll, pitch, yaw) moving at rpy_dot."""
+    _, pitch, yaw = rpy
+    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    E = np.array([[cy * cp, -sy, 0.0], [sy * cp, cy, 0.0], [-sp, 0.0, 1.0]])
+    return E @ rpy_dot
+
+
+@dataclass
+class BodyMotion:
+    """Quintic CoM (3-D) and Euler-angle (roll, pitch, yaw) trajectories of one move-body phase."""
+
+    com: Quintic
+    rpy: Quintic
+
+    @classmethod
+    def plan(
+        cls,
+        com_now: np.ndarray,
+        rpy_now: np.ndarray,
+        com_target: np.ndarray,
+        rpy_target: np.ndarray,
+        duration: float,
+    ) -> BodyMotion:
+        """Rest-to-rest quintics from the actual CoM and orientation to the targets in ``duration`` [s].
+        The target yaw is unwrapped to the nearest equivalent of the current yaw."""
+        tgt = np.array(rpy_target, dtype=float)
+        tgt[2] = rpy_now[2] + (tgt[2] - rpy_now[2] + np.pi) % (2 * np.pi) - np.pi
+        return cls(Quintic.rest_to_rest(com_now, com_target, duration), Quintic.rest_to_rest(rpy_now, tgt, duration))
+
+    def reference(self, t: float) -> tuple[np.ndarray, ...]:
+        """(com, com_vel, com_acc, R_des, omega, omega_dot) at phase time t [s] (world frame)."""
+        c, cd, cdd = self.com.eval(t)
+        e, ed, edd = self.rpy.eval(t)
+        R = rpy_to_matrix_zyx(*e)
+        return c, cd, cdd, R, euler_rates_to_omega(e, ed), euler_rates_to_omega(e, edd)
+
+    def reschedule(self, t_now: float, duration_new: float) -> None:
+        """Time rescheduling (Section IV-D): the remaining motion ends at ``duration_new`` [s] instead and the
+        new polynomials pass through the current point."""
+        self.com = self.com.reschedule(t_now, duration_new)
+        self.rpy = self.rpy.reschedule(t_now, duration_new)

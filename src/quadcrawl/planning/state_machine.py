@@ -1,0 +1,101 @@
+"""The crawl state machine (Fig. 5): body motion with four feet down, then for the next leg of the
+sequence an unload ramp, the swing (three feet down) ended by haptic touchdown (or the workspace limit),
+and a load ramp, after which the next body motion starts. Transitions by time and by events.
+
+The machine only keeps time and phase; what happens at each transition (targets from the actual state,
+footholds, ...) is the planner's job, driven by the :class:`Transition` values :meth:`update` returns.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+__all__ = ["CrawlStateMachine", "Phase", "Transition"]
+
+
+class Phase(Enum):
+    """The phases of one leg's turn in the crawl."""
+
+    IDLE = "idle"  # four feet down, trunk still, waiting for a non-zero set-point
+    MOVE_BODY = "move_body"  # four feet down, the CoM moves into the next support triangle
+    UNLOAD = "unload"  # the next swing leg's share of the weight ramps to zero
+    SWING = "swing"  # three feet down, the swing leg steps (and searches)
+    LOAD = "load"  # the leg that touched down takes its share of the weight back
+
+
+@dataclass(frozen=True)
+class Transition:
+    """A phase change at time t [s]: ``to`` is the new phase, ``leg`` the leg concerned (the next swing leg
+    for IDLE/MOVE_BODY/UNLOAD/SWING, the leg that touched down for LOAD)."""
+
+    t: float
+    to: Phase
+    leg: int
+
+
+class CrawlStateMachine:
+    """Phase bookkeeping: durations are set by the planner (and may change mid-phase: time rescheduling).
+
+    ``sequence`` holds leg indices (quadcrawl's LEGS order); the default of the paper is RH, RF, LH, LF.
+    """
+
+    def __init__(self, sequence: tuple[int, ...], t_move_body: float, t_swing: float, t_load_unload: float) -> None:
+        if sorted(sequence) != [0, 1, 2, 3]:
+            raise ValueError(f"sequence {sequence} must hold each of the four legs once")
+        self.sequence = tuple(sequence)
+        self.t_move_body = t_move_body
+        self.t_swing = t_swing
+        self.t_load_unload = t_load_unload  # cumulative load + unload time T_lu: each ramp takes T_lu / 2
+        self.reset(0.0)
+
+    def reset(self, t: float, idle: bool = True) -> None:
+        """Start at time t [s] in IDLE (or directly in MOVE_BODY) before the first leg of the sequence."""
+        self.phase = Phase.IDLE if idle else Phase.MOVE_BODY
+        self.phase_start = t
+        self.index = 0  # position in the sequence of the next (or current) swing leg
+
+    @property
+    def swing_leg(self) -> int:
+        """The leg that swings next (or now)."""
+        return self.sequence[self.index]
+
+    def elapsed(self, t: float) -> float:
+        """Time spent in the current phase [s]."""
+        return t - self.phase_start
+
+    def _go(self, t: float, to: Phase, leg: int) -> Transition:
+        self.phase = to
+        self.phase_start = t
+        return Transition(t, to, leg)
+
+    def update(self, t: float, *, touchdown: bool = False, moving: bool = True) -> list[Transition]:
+        """Advance to time t [s]. ``touchdown``: the swing leg's haptic touchdown (or workspace limit) was
+        detected; ``moving``: the set-point asks for motion (False makes the machine rest in IDLE at the
+        next body-motion start). Returns the transitions taken (at most one per call)."""
+        dt = self.elapsed(t)
+        ramp = 0.5 * self.t_load_unload
+        if self.phase is Phase.IDLE:
+            if moving:
+                return [self._go(t, Phase.MOVE_BODY, self.swing_leg)]
+        elif self.phase is Phase.MOVE_BODY:
+            if dt >= self.t_move_body:
+                return [self._go(t, Phase.UNLOAD, self.swing_leg)]
+        elif self.phase is Phase.UNLOAD:
+            if dt >= ramp:
+                return [self._go(t, Phase.SWING, self.swing_leg)]
+        elif self.phase is Phase.SWING:
+            if touchdown:
+                return [self._go(t, Phase.LOAD, self.swing_leg)]
+        elif self.phase is Phase.LOAD:
+            if dt >= ramp:
+                self.index = (self.index + 1) % 4
+                to = Phase.MOVE_BODY if moving else Phase.IDLE
+                return [self._go(t, to, self.swing_leg)]
+        return []
+
+    def load_fraction(self, t: float) -> float:
+        """Linear ramp (0 -> 1) of the current UNLOAD or LOAD phase; 1 in other phases."""
+        if self.phase in (Phase.UNLOAD, Phase.LOAD) and self.t_load_unload > 0:
+            return min(max(self.elapsed(t) / (0.5 * self.t_load_unload), 0.0), 1.0)
+        return 1.0

@@ -1,0 +1,87 @@
+"""Swing trajectory (Section IV-A, eq. 13, Fig. 8) and the searching motion.
+
+In the swing frame S (blind: the terrain frame; columns x_t, y_t, n_t in the world), p(t) goes from (0, 0)
+to the step s_DeltaL_xy in X and Y by a quintic, and in Z by two quintics through the apex of height
+s_DeltaL_z at T_sw * chi, ending at the target's height. The foot reference is the actual foot position at
+lift-off plus p (eq. 13). After T_sw, if no touchdown happened, the *searching motion* continues the foot
+linearly along -n_t until haptic touchdown or the workspace limit (checked by the planner).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadcrawl.mathx.quintic import Quintic, SwingZProfile, swing_z_two_pieces
+
+__all__ = ["SwingTrajectory"]
+
+
+class SwingTrajectory:
+    """One leg's swing: from ``foot_liftoff`` (3,) [m] to ``foot_target`` (3,) [m] (world) in ``duration``
+    [s], expressed in the swing frame ``R_WS`` (3, 3); apex ``step_height`` [m] at ``apex_ratio``; search
+    along -R_WS[:, 2] at ``search_speed`` [m/s] after the end."""
+
+    def __init__(
+        self,
+        foot_liftoff: np.ndarray,
+        foot_target: np.ndarray,
+        R_WS: np.ndarray,
+        duration: float,
+        step_height: float,
+        apex_ratio: float,
+        search_speed: float,
+    ) -> None:
+        self.p_lo = np.array(foot_liftoff, dtype=float)
+        self.p_tg = np.array(foot_target, dtype=float)
+        self.R = np.array(R_WS, dtype=float)
+        self.step_height = step_height
+        self.apex_ratio = apex_ratio
+        self.search_speed = search_speed
+        d = self.R.T @ (self.p_tg - self.p_lo)  # the step in the swing frame
+        self.d = d
+        self.xy = Quintic.rest_to_rest(np.zeros(2), d[:2], duration)
+        self.z: SwingZProfile = swing_z_two_pieces(max(step_height, d[2] + 0.02), duration, apex_ratio, d[2])
+        self.duration = duration
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(foot position (3,), velocity (3,), searching) in the world at swing time t [s]."""
+        if t <= self.duration:
+            xy, vxy, _ = self.xy.eval(t)
+            z, vz, _ = self.z.eval(t)
+            p = np.array([xy[0], xy[1], z])
+            v = np.array([vxy[0], vxy[1], vz])
+            return self.p_lo + self.R @ p, self.R @ v, False
+        n = self.R[:, 2]
+        depth = self.search_speed * (t - self.duration)
+        return self.p_tg - depth * n, -self.search_speed * n, True
+
+    def descending(self, t: float) -> bool:
+        """Whether the foot is past the apex (haptic touchdown is only accepted then)."""
+        return t >= self.z.t_apex
+
+    def reschedule(self, t_now: float, duration_new: float) -> bool:
+        """Time rescheduling (Section IV-D) of the remaining swing to end at ``duration_new`` [s]; the new
+        polynomials pass through the current point. Returns False (and changes nothing) when the switch is
+        too close to the new end (eq. 21's start point would blow up) or the swing is already over."""
+        if t_now >= self.duration or duration_new <= t_now or t_now / duration_new > 0.8:
+            return False
+        xy = self.xy.reschedule(t_now, duration_new)
+        chi = self.apex_ratio
+        t_apex_new = chi * duration_new
+        if t_now < self.z.t_apex:
+            if t_now >= 0.8 * t_apex_new:
+                return False
+            rise = self.z.rise.reschedule(t_now, t_apex_new)
+            fall = Quintic.rest_to_rest(self.z.fall.eval(0.0)[0], self.z.fall.eval(self.z.fall.duration)[0],
+                                        duration_new - t_apex_new)
+        else:
+            t_fall = t_now - self.z.t_apex
+            rise = self.z.rise
+            fall_new = duration_new - self.z.t_apex
+            if t_fall >= 0.8 * fall_new:
+                return False
+            fall = self.z.fall.reschedule(t_fall, fall_new)
+        self.xy = xy
+        self.z = SwingZProfile(rise, fall)
+        self.duration = duration_new
+        return True
