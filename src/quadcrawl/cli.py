@@ -200,7 +200,7 @@ def _cmd_view(args) -> int:
     from quadcrawl.sim.world import World
 
     scn = _load(args)
-    ctrl = make_controller(ControllerParams.from_table(scn.controller))
+    ctrl = make_controller(ControllerParams.from_table(scn.controller), scn.command.at)
     world = World(scn, ctrl.posture, robot=ctrl.robot)
     with mujoco.viewer.launch_passive(world.model, world.data) as viewer:
         while viewer.is_running() and world.time < scn.duration_s:

@@ -11,12 +11,36 @@ from dataclasses import dataclass
 from typing import Any
 
 from quadcrawl.errors import ConfigError
+from quadcrawl.planning.stepping import SteppingParams
 
 __all__ = ["ControllerParams", "SIM_DT"]
 
 SIM_DT = 0.001  # [s] simulator and joint-impedance period (1 kHz)
 
 Vec3 = tuple[float, float, float]
+
+LEG_NAMES = ("LF", "RF", "LH", "RH")
+
+# HyQ's crawl: the paper gives no numbers; these give a crawl of about 0.1 m/s with steps of ~0.33 m
+# (eq. 8 in its sub-linear part), 0.2 m sideways steps at 0.05 m/s and 0.34 rad heading steps at 0.08 rad/s.
+HYQ_STEPPING = SteppingParams(
+    step_length_max_x_m=0.45,
+    step_length_transition_x_m=0.30,
+    transition_speed_x_mps=0.03,
+    step_length_max_y_m=0.30,
+    step_length_transition_y_m=0.20,
+    transition_speed_y_mps=0.02,
+    heading_step_max_rad=0.5,
+    heading_step_transition_rad=0.35,
+    transition_yaw_rate_radps=0.03,
+    duty_factor=0.65,
+    load_unload_time_s=0.12,
+    cycle_time_min_s=0.8,
+    stance_offset_x_m=0.0,
+    stance_offset_y_m=0.12,
+    apex_ratio=0.5,
+    step_height_m=0.10,
+)
 
 
 @dataclass(frozen=True)
@@ -40,6 +64,18 @@ class ControllerParams:
     qp_alpha: float = 1e-4  # GRF regularisation weight (on f^T f)
     wrench_weights: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 10.0, 10.0, 10.0)
     leg_gravity_compensation: bool = True  # add the legs' own gravity torques to the feed-forward
+    # -- crawl (Sections III and IV-A) --
+    gait_sequence: str = "RH,RF,LH,LF"  # swing order (the paper's default)
+    com_margin_m: float = 0.06  # [m] d: CoM target distance from the middle of the diagonal (Fig. 6)
+    body_height_m: float | None = None  # [m] h_r, CoM height above the terrain plane; None: as at start
+    terrain_estimator: str = "vertical"  # terrain plane fit through the stance feet: vertical | affine
+    search_speed_mps: float = 0.15  # [m/s] searching motion along -n_t after the nominal swing
+    leg_reach_m: float = 0.74  # [m] workspace limit: largest HAA-to-foot distance while searching
+    touchdown_after_fraction: float = 0.5  # haptic touchdown accepted after this share of the swing
+    touchdown_max_speed_mps: float = 0.3  # [m/s] a foot faster than this is not touching down
+    touchdown_ticks: int = 2  # trunk ticks the contact must last to count as a touchdown (debounce)
+    foothold_step_fraction: float = 0.6  # share of the default step placed ahead of the hip (eq. 12: 1)
+    stepping: SteppingParams = HYQ_STEPPING  # heuristic stepping (eqs. 5-12); its fields are set flat
 
     def __post_init__(self) -> None:
         positive = (
@@ -67,10 +103,34 @@ class ControllerParams:
                 f"controller.trunk_rate_hz: {self.trunk_rate_hz} must divide the {1 / SIM_DT:.0f} Hz"
                 " simulation rate (e.g. 1000, 500, 250, 200, 125, 100)"
             )
+        legs = [x.strip() for x in self.gait_sequence.split(",")]
+        if sorted(legs) != sorted(LEG_NAMES):
+            raise ConfigError(
+                f"controller.gait_sequence: {self.gait_sequence!r} must name each of LF, RF, LH, RH once"
+            )
+        if self.terrain_estimator not in ("vertical", "affine"):
+            raise ConfigError(
+                f"controller.terrain_estimator: {self.terrain_estimator!r} is unknown (allowed: vertical, affine;"
+                " 'smart' comes with the rough-terrain milestone)"
+            )
+        if self.touchdown_ticks < 1:
+            raise ConfigError(f"controller.touchdown_ticks: {self.touchdown_ticks!r} must be >= 1")
+        if not 0.0 <= self.touchdown_after_fraction < 1.0:
+            raise ConfigError(f"controller.touchdown_after_fraction: {self.touchdown_after_fraction!r} must lie in [0, 1)")
+        for name in ("touchdown_max_speed_mps", "com_margin_m", "search_speed_mps", "leg_reach_m", "foothold_step_fraction"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"controller.{name}: {getattr(self, name)!r} must be > 0")
+        if self.body_height_m is not None and not 0.2 <= self.body_height_m <= 0.9:
+            raise ConfigError(f"controller.body_height_m: {self.body_height_m!r} must lie in [0.2, 0.9] m")
         if self.qp_solver not in ("quadprog", "daqp", "proxsuite"):
             raise ConfigError(
                 f"controller.qp_solver: {self.qp_solver!r} is unknown (allowed: quadprog, daqp, proxsuite)"
             )
+
+    @property
+    def sequence(self) -> tuple[int, ...]:
+        """The gait sequence as leg indices (quadcrawl's LEGS order)."""
+        return tuple(LEG_NAMES.index(x.strip()) for x in self.gait_sequence.split(","))
 
     @property
     def decimation(self) -> int:
@@ -85,18 +145,32 @@ class ControllerParams:
         """
         if not table:
             return cls()
-        fields = {f.name: f for f in dataclasses.fields(cls)}
+        fields = {f.name for f in dataclasses.fields(cls)} - {"stepping"}
+        step_fields = {f.name for f in dataclasses.fields(SteppingParams)}
         hints = typing.get_type_hints(cls)
+        step_hints = typing.get_type_hints(SteppingParams)
         values: dict[str, Any] = {}
+        stepping: dict[str, Any] = {}
         for key, raw in table.items():
-            if key not in fields:
-                raise ConfigError(f"controller.{key}: unknown parameter (known: {', '.join(sorted(fields))})")
-            values[key] = _coerce(f"controller.{key}", raw, hints[key])
+            if key in fields:
+                values[key] = _coerce(f"controller.{key}", raw, hints[key])
+            elif key in step_fields:
+                stepping[key] = _coerce(f"controller.{key}", raw, step_hints[key])
+            else:
+                known = ", ".join(sorted(fields | step_fields))
+                raise ConfigError(f"controller.{key}: unknown parameter (known: {known})")
+        if stepping:
+            try:
+                values["stepping"] = dataclasses.replace(HYQ_STEPPING, **stepping)
+            except ConfigError as exc:
+                raise ConfigError(str(exc).replace("stepping.", "controller.", 1)) from None
         return cls(**values)
 
     def as_dict(self) -> dict[str, Any]:
-        """Plain dict of all parameters (for logs and metrics)."""
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
+        """Plain dict of all parameters, stepping ones flat (for logs and metrics)."""
+        out = {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
+        out.update(out.pop("stepping"))
+        return out
 
 
 def _coerce(name: str, raw: Any, hint: Any) -> Any:
@@ -104,6 +178,10 @@ def _coerce(name: str, raw: Any, hint: Any) -> Any:
     if hint is bool:
         if not isinstance(raw, bool):
             raise ConfigError(f"{name}: {raw!r} must be true or false")
+        return raw
+    if hint is int:
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            raise ConfigError(f"{name}: {raw!r} must be an integer")
         return raw
     if hint is float:
         if isinstance(raw, bool) or not isinstance(raw, int | float):

@@ -33,7 +33,7 @@ class RobotState:
     """The controller's estimate of the robot's state at one trunk tick (world frame unless named).
 
     base_pos (3,) [m], R_WB (3, 3), omega (3,) [rad/s] world, com (3,) [m], com_vel (3,) [m/s],
-    feet_pos (4, 3) [m], J (4, 3, 3) leg Jacobians of the feet in the world frame, gravity_joints (12,)
+    feet_pos (4, 3) [m], feet_vel (4, 3) [m/s], J (4, 3, 3) leg Jacobians of the feet in the world frame, gravity_joints (12,)
     [Nm], grf (4, 3) [N] estimated GRFs, contacts (4,) bool, q / qd (12,) joint positions / velocities.
     """
 
@@ -50,6 +50,7 @@ class RobotState:
     contacts: np.ndarray
     q: np.ndarray
     qd: np.ndarray
+    feet_vel: np.ndarray
 
     @property
     def com_in_base(self) -> np.ndarray:
@@ -119,11 +120,14 @@ class Controller:
             grf = estimate_grf(J, s.joint_torque, g)
         normals = self.plan.normals if self.plan is not None else np.tile([0.0, 0.0, 1.0], (4, 1))
         base = np.asarray(s.base_pos_in_world, dtype=float)
+        omega = R @ s.base_angvel_in_base
+        qd = np.asarray(s.joint_vel, dtype=float)
+        feet_vel = (R @ s.base_linvel_in_base) + cross(omega, feet_rel) + np.einsum("lij,lj->li", J, qd.reshape(4, 3))
         return RobotState(
             t=s.t,
             base_pos=base,
             R_WB=R,
-            omega=R @ s.base_angvel_in_base,
+            omega=omega,
             com=base + com_rel,
             com_vel=com_vel,
             feet_pos=base + feet_rel,
@@ -132,7 +136,8 @@ class Controller:
             grf=grf,
             contacts=contact_flags(grf, normals, self.params.contact_threshold_n),
             q=np.asarray(s.joint_pos, dtype=float),
-            qd=np.asarray(s.joint_vel, dtype=float),
+            qd=qd,
+            feet_vel=feet_vel,
         )
 
     # -- control ------------------------------------------------------------------------------------------

@@ -109,7 +109,8 @@ class TrunkController:
         p = self.params
         scale = np.clip(load_scale[idx], 0.0, 1.0)
         f_max = p.f_max_n * scale
-        f_min = np.minimum(p.f_min_n, f_max)
+        f_max[f_max < 1.0] = 0.0  # a leg with less than 1 N allowed is unloaded (out of the QP)
+        f_min = np.minimum(p.f_min_n, 0.5 * f_max)  # never f_min == f_max: a degenerate equality
         mu_v = np.full(idx.size, p.friction_mu) if mu is None else np.broadcast_to(mu, (4,))[idx]
         sol = self.qp.solve(
             wrench_des,

@@ -55,9 +55,10 @@ class SwingTrajectory:
         depth = self.search_speed * (t - self.duration)
         return self.p_tg - depth * n, -self.search_speed * n, True
 
-    def descending(self, t: float) -> bool:
-        """Whether the foot is past the apex (haptic touchdown is only accepted then)."""
-        return t >= self.z.t_apex
+    def touchdown_allowed(self, t: float, fraction: float) -> bool:
+        """Whether a haptic touchdown is accepted at swing time t [s]: after ``fraction`` of the swing (the
+        foot has left the ground; earlier contacts are the lift-off itself) or while searching."""
+        return t >= fraction * self.duration
 
     def reschedule(self, t_now: float, duration_new: float) -> bool:
         """Time rescheduling (Section IV-D) of the remaining swing to end at ``duration_new`` [s]; the new

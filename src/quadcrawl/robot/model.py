@@ -38,6 +38,8 @@ class RobotModel:
         self.foot_frame_ids = np.array(
             [self.model.getFrameId(self.desc.foot_link_names[leg]) for leg in LEGS]
         )
+        haa = [self.model.getJointId(self.desc.leg_joint_names[leg][0]) for leg in LEGS]
+        self.hips_in_base = np.array([self.model.jointPlacements[j].translation for j in haa])  # (4, 3) [m]
         self.torque_limits = np.array([self.desc.joints[n].effort for n in names])
         self.joint_lower = np.array([self.desc.joints[n].lower for n in names])
         self.joint_upper = np.array([self.desc.joints[n].upper for n in names])

@@ -59,15 +59,6 @@ def _check_supported(scenario: Scenario) -> None:
             f"perception mode {scenario.perception.mode!r} is accepted by the schema but the vision layers"
             " come with the perception milestone; use 'blind'"
         )
-    cmd = scenario.command
-    moving = any(abs(v) > 0 for v in (cmd.vx, cmd.vy, cmd.yaw_rate)) or any(
-        any(abs(v) > 0 for v in row[1:]) for row in cmd.schedule
-    )
-    if moving:
-        raise UnsupportedFeatureError(
-            "a non-zero command needs the crawl planner, which comes with the blind-crawl milestone;"
-            " this version stands"
-        )
 
 
 def _stats_us(samples: list[float]) -> dict[str, float | None]:
@@ -88,7 +79,7 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
     params = ControllerParams.from_table(scenario.controller)
     if opts.out_dir is not None:
         Path(opts.out_dir).mkdir(parents=True, exist_ok=True)  # fail before simulating, not after
-    ctrl = make_controller(params)
+    ctrl = make_controller(params, scenario.command.at)
     world = World(scenario, ctrl.posture, robot=ctrl.robot)
     renderer = None
     frames: list[np.ndarray] = []
@@ -252,8 +243,11 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
     return RunResult(metrics=metrics, series=arrays)
 
 
-def make_controller(params: ControllerParams) -> Controller:
-    """The controller for HyQ with ``params`` (the stand planner for now)."""
+def make_controller(params: ControllerParams, command=None) -> Controller:
+    """The controller for HyQ with ``params``, crawling after ``command(t) -> (vx, vy, yaw_rate)``
+    (standing still while the command is zero)."""
+    from quadcrawl.planning.crawl import CrawlPlanner
     from quadcrawl.robot.model import RobotModel
 
-    return Controller(RobotModel(), params)
+    robot = RobotModel()
+    return Controller(robot, params, planner=CrawlPlanner(params, robot.hips_in_base, command))

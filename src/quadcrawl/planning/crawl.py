@@ -1,0 +1,244 @@
+"""The blind crawl planner: the state machine of Fig. 5 driving body motion (Section III), heuristic
+stepping (Section IV-A) with haptic touchdown and searching motion, and time rescheduling (Section IV-D).
+
+One step ahead, from the actual state: at the start of every body motion (right after a touchdown and its
+load phase, the trunk still) the terrain plane is fitted through the *actual* stance feet and the CoM and
+orientation targets are computed from the *actual* feet and trunk (footnote 6); at every lift-off the
+foothold is computed from the actual hip and foot.
+
+Timing. Eq. (9)'s T_cycle = DeltaL / v is read as the time of a whole gait cycle (every leg steps once and
+the trunk advances DeltaL), so the commanded speed is tracked; each leg's turn (load/unload + body motion +
+swing) lasts T_cycle / 4 and is split by the duty factor D as in the paper: T_mb = (T_cycle/4 - T_lu) D,
+T_sw = (T_cycle/4 - T_lu)(1 - D).
+
+Footholds (eqs. 10-12) are computed in the horizontal frame at the user's heading (the integral of the
+commanded yaw rate), about the CoM, from the hips relative to their centre: foothold = CoM + hip + off +
+k * DeltaL_bar. Eq. (12) read literally is k = 1 (a full default step ahead of the hip); on HyQ that makes
+the trunk advance ~1.25 default steps per cycle, because the CoM targets follow the feet, so the crawl
+overshoots the set-point. k = 0.5 centres the step on the hip (from half a step ahead to half a step
+behind) and walks ~0.9 of the set-point; the default k = 0.6 (``foothold_step_fraction``) was measured to
+walk 0.096 m/s for 0.1 m/s on flat ground.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+
+import numpy as np
+
+from quadcrawl.config import ControllerParams
+from quadcrawl.control.trunk import TrunkReference
+from quadcrawl.estimation.terrain_plane import PlaneFit, affine_fit, terrain_frame, terrain_roll_pitch, vertical_fit
+from quadcrawl.mathx.rotations import matrix_to_rpy, rpy_to_matrix_zyx
+from quadcrawl.planning.body_motion import (
+    BodyMotion,
+    com_target_on_slope,
+    robot_height,
+    support_triangle_target,
+    yaw_from_ipsilateral_feet,
+)
+from quadcrawl.planning.stand import PlannerOutput
+from quadcrawl.planning.state_machine import CrawlStateMachine, Phase, Transition
+from quadcrawl.planning.stepping import StepPlan, default_step, default_step_about_hip, phase_durations
+from quadcrawl.planning.swing import SwingTrajectory
+
+__all__ = ["CrawlPlanner"]
+
+log = logging.getLogger(__name__)
+
+Command = Callable[[float], tuple[float, float, float]]
+
+
+def _zero_command(t: float) -> tuple[float, float, float]:
+    return (0.0, 0.0, 0.0)
+
+
+class CrawlPlanner:
+    """Planner of the statically stable crawl. ``command(t) -> (vx, vy, yaw_rate)`` is the user's
+    set-point [m/s, m/s, rad/s] in the horizontal frame; ``hips_in_base`` (4, 3) [m] the HAA joints."""
+
+    def __init__(
+        self, params: ControllerParams, hips_in_base: np.ndarray, command: Command | None = None
+    ) -> None:
+        self.p = params
+        self.sp = params.stepping
+        self.hips_in_base = np.asarray(hips_in_base, dtype=float)
+        self.command = command or _zero_command
+        self.fit = vertical_fit if params.terrain_estimator == "vertical" else affine_fit
+        self.sm = CrawlStateMachine(params.sequence, 1.0, 1.0, self.sp.load_unload_time_s)
+        self.touchdowns = 0
+        self.transitions: list[Transition] = []  # every transition so far (for logs and tests)
+        self._out: PlannerOutput | None = None
+        self.contact_ticks = 0
+
+    # -- set-up -------------------------------------------------------------------------------------------
+    def reset(self, com_pos: np.ndarray, yaw: float, feet_pos: np.ndarray) -> None:
+        """Start standing still at the given CoM (3,) [m], yaw [rad] and feet (4, 3) [m] (world)."""
+        self.feet_ref = np.array(feet_pos, dtype=float)
+        self.plane = self.fit(self.feet_ref)
+        self.height = self.p.body_height_m or robot_height(self.feet_ref, np.asarray(com_pos), self.plane.normal)
+        rpy = np.array([0.0, 0.0, yaw])
+        self.body = BodyMotion.plan(np.asarray(com_pos, float), rpy, np.asarray(com_pos, float), rpy, 1e-3)
+        self.body_t0 = 0.0
+        self.swing: SwingTrajectory | None = None
+        self.swing_t0 = 0.0
+        self.last_cmd: tuple[float, float, float] | None = None
+        self.yaw_des = float(yaw)  # [rad] the user's heading: integral of the commanded yaw rate
+        self.t_last: float | None = None
+        self.step_plan = self._plan_steps((0.0, 0.0, 0.0))
+        self.sm.reset(0.0, idle=True)
+        self.touchdowns = 0
+        self.transitions = []
+        self._started = False
+
+    def _plan_steps(self, cmd: tuple[float, float, float]) -> StepPlan:
+        plan = default_step(np.array(cmd[:2]), cmd[2], self.sp)  # eq. (5)
+        T_mb, T_sw = phase_durations(plan.cycle_time / 4.0, self.sp)
+        self.sm.t_move_body, self.sm.t_swing = T_mb, T_sw
+        return plan
+
+    # -- events -------------------------------------------------------------------------------------------
+    def _start_body_motion(self, t: float, st) -> None:
+        """One-shot at the start of a body motion: terrain plane, CoM and orientation targets (Section III)."""
+        feet = st.feet_pos
+        self.feet_ref = feet.copy()  # stance feet references: where they actually are
+        self.plane = self.fit(feet, fallback_normal=self.plane.normal)
+        leg = self.sm.swing_leg
+        proj = support_triangle_target(feet[:, :2], leg, self.p.com_margin_m)  # Fig. 6
+        com_tg = com_target_on_slope(proj, self.plane, self.height)  # eq. (2)
+        yaw_tg = yaw_from_ipsilateral_feet(feet)  # Fig. 4 right
+        rpy_now = matrix_to_rpy(st.R_WB)
+        # Roll and pitch of the terrain plane about the target heading.
+        roll, pitch = terrain_roll_pitch(self.plane.normal, yaw_tg)
+        self.body = BodyMotion.plan(st.com, rpy_now, com_tg, np.array([roll, pitch, yaw_tg]), self.sm.t_move_body)
+        self.body_t0 = t
+
+    def _liftoff(self, t: float, st) -> None:
+        """One-shot at lift-off: the foothold by eqs. (10)-(12) and the swing trajectory (eq. 13)."""
+        leg = self.sm.swing_leg
+        R_WB = st.R_WB
+        # The horizontal frame (footnote 9) is taken at the user's heading rather than the trunk's yaw: the
+        # trunk's yaw swings by several degrees as the feet lines change from step to step (Fig. 4), and
+        # footholds rotated with it would make the crawl drift (ours).
+        R_WH = rpy_to_matrix_zyx(0.0, 0.0, self.yaw_des)
+        # The hip relative to the centre of the hips, at the user's heading, placed about the CoM: the body
+        # motion centres the CoM on the feet, so a foothold referred to the base origin (HyQ's CoM is ~5 cm
+        # ahead of it) would make the crawl creep backwards by that offset every cycle (ours).
+        hip_rel_b = self.hips_in_base[leg] - self.hips_in_base.mean(axis=0)
+        hip_h = np.array([hip_rel_b[0], hip_rel_b[1], 0.0])  # in H (the trunk at the user's heading)
+        plan = self.step_plan
+        L_bar = default_step_about_hip(plan.step_xy, plan.heading_step, hip_h)  # eqs. (10)-(11)
+        sign = np.sign(hip_h[:2])
+        off = np.array([sign[0] * self.sp.stance_offset_x_m, sign[1] * self.sp.stance_offset_y_m])
+        target_h = hip_h[:2] + off + self.p.foothold_step_fraction * L_bar  # eq. (12), see module docstring
+        target_xy = st.com[:2] + (R_WH[:2, :2] @ target_h)
+        n, p0 = self.plane.normal, self.plane.point
+        z = p0[2] - (n[0] * (target_xy[0] - p0[0]) + n[1] * (target_xy[1] - p0[1])) / n[2]
+        target = np.array([target_xy[0], target_xy[1], z])  # blind: on the terrain plane
+        R_WS = terrain_frame(n, R_WB[:, 0])  # swing frame = terrain frame (blind)
+        self.swing = SwingTrajectory(
+            st.feet_pos[leg], target, R_WS, self.sm.t_swing, self.sp.step_height_m, self.sp.apex_ratio,
+            self.p.search_speed_mps,
+        )
+        self.swing_t0 = t
+
+    def _touchdown(self, t: float, st, leg: int) -> None:
+        self.feet_ref[leg] = st.feet_pos[leg]
+        self.touchdowns += 1
+        self.swing = None
+
+    # -- rescheduling ---------------------------------------------------------------------------------------
+    def _on_command_change(self, t: float, cmd: tuple[float, float, float]) -> None:
+        """Time rescheduling (Section IV-D): new durations take effect inside the active phase."""
+        self.step_plan = self._plan_steps(cmd)
+        phase = self.sm.phase
+        if phase is Phase.MOVE_BODY:
+            tb = t - self.body_t0
+            T_new = self.sm.t_move_body
+            if tb < self.body.com.duration and 0.0 < tb < 0.6 * T_new:
+                self.body.reschedule(tb, T_new)
+            else:  # too late in the phase to reschedule: it finishes as planned
+                self.sm.t_move_body = max(self.body.com.duration, tb)
+        elif phase is Phase.SWING and self.swing is not None:
+            ts = t - self.swing_t0
+            if not self.swing.reschedule(ts, self.sm.t_swing):
+                self.sm.t_swing = self.swing.duration
+
+    # -- main -----------------------------------------------------------------------------------------------
+    def update(self, t: float, st) -> PlannerOutput:
+        """References at time t [s] for the controller's estimate ``st`` (a RobotState)."""
+        cmd = tuple(float(c) for c in self.command(t))
+        moving = any(abs(c) > 1e-9 for c in cmd)
+        if self.t_last is not None:
+            self.yaw_des += cmd[2] * (t - self.t_last)
+        self.t_last = t
+        if cmd != self.last_cmd:
+            if self.last_cmd is not None:
+                self._on_command_change(t, cmd)
+            else:
+                self.step_plan = self._plan_steps(cmd)
+            self.last_cmd = cmd
+        sm = self.sm
+        touchdown = False
+        if sm.phase is Phase.SWING and self.swing is not None:
+            ts = t - self.swing_t0
+            leg = sm.swing_leg
+            # Haptic touchdown: the GRF estimate says contact *and* the foot has stopped (the swing leg's own
+            # acceleration also shows in the torque-based estimate, but then the foot is moving fast).
+            in_contact = (
+                self.swing.touchdown_allowed(ts, self.p.touchdown_after_fraction)
+                and st.contacts[leg]
+                and float(np.linalg.norm(st.feet_vel[leg])) < self.p.touchdown_max_speed_mps
+            )
+            self.contact_ticks = self.contact_ticks + 1 if in_contact else 0
+            if self.contact_ticks >= self.p.touchdown_ticks:
+                touchdown = True  # haptic touchdown
+            else:
+                ref, _, searching = self.swing.reference(ts)
+                hip_w = st.base_pos + st.R_WB @ self.hips_in_base[leg]
+                if searching and np.linalg.norm(ref - hip_w) > self.p.leg_reach_m:
+                    touchdown = True  # workspace limit: stance is triggered in any case
+                    log.debug("leg %d reached the workspace limit while searching at t=%.2f", leg, t)
+        for tr in sm.update(t, touchdown=touchdown, moving=moving):
+            self.transitions.append(tr)
+            if tr.to is Phase.MOVE_BODY:
+                self._start_body_motion(t, st)
+            elif tr.to is Phase.SWING:
+                self._liftoff(t, st)
+                self.contact_ticks = 0
+            elif tr.to is Phase.LOAD:
+                self._touchdown(t, st, tr.leg)
+        return self._output(t)
+
+    def _output(self, t: float) -> PlannerOutput:
+        sm = self.sm
+        c, cd, cdd, R, w, wd = self.body.reference(t - self.body_t0)
+        trunk = TrunkReference(com_pos=c, com_vel=cd, com_acc=cdd, R_des=R, omega=w, omega_dot=wd)
+        feet = self.feet_ref.copy()
+        feet_vel = np.zeros((4, 3))
+        stance = np.ones(4, dtype=bool)
+        load = np.ones(4)
+        leg = sm.swing_leg
+        if sm.phase is Phase.SWING and self.swing is not None:
+            p, v, _ = self.swing.reference(t - self.swing_t0)
+            feet[leg], feet_vel[leg] = p, v
+            stance[leg] = False
+            load[leg] = 0.0
+        elif sm.phase is Phase.UNLOAD:
+            load[leg] = 1.0 - sm.load_fraction(t)
+        elif sm.phase is Phase.LOAD:
+            load[leg] = sm.load_fraction(t)
+        normals = np.tile(self.plane.normal, (4, 1))
+        return PlannerOutput(trunk=trunk, feet_pos=feet, feet_vel=feet_vel, stance=stance, load_scale=load,
+                             normals=normals)
+
+    @property
+    def phase(self) -> Phase:
+        """The current phase of the state machine."""
+        return self.sm.phase
+
+    @property
+    def plane_fit(self) -> PlaneFit:
+        """The last terrain plane."""
+        return self.plane
