@@ -67,14 +67,15 @@ class ControllerParams:
     # -- crawl (Sections III and IV-A) --
     gait_sequence: str = "RH,RF,LH,LF"  # swing order (the paper's default)
     com_margin_m: float = 0.06  # [m] d: CoM target distance from the middle of the diagonal (Fig. 6)
-    body_height_m: float | None = None  # [m] h_r, CoM height above the terrain plane; None: as at start
+    body_height_m: float | None = 0.52  # [m] h_r, CoM height above the terrain plane; None: as at start
+    height_follows_slope: bool = True  # h_r scaled by cos(terrain inclination) (Section III)
     terrain_estimator: str = "vertical"  # terrain plane fit through the stance feet: vertical | affine
     search_speed_mps: float = 0.15  # [m/s] searching motion along -n_t after the nominal swing
     leg_reach_m: float = 0.74  # [m] workspace limit: largest HAA-to-foot distance while searching
     touchdown_after_fraction: float = 0.5  # haptic touchdown accepted after this share of the swing
     touchdown_max_speed_mps: float = 0.3  # [m/s] a foot faster than this is not touching down
     touchdown_ticks: int = 2  # trunk ticks the contact must last to count as a touchdown (debounce)
-    foothold_step_fraction: float = 0.6  # share of the default step placed ahead of the hip (eq. 12: 1)
+    foothold_step_fraction: float = 0.55  # share of the default step placed ahead of the hip (eq. 12: 1)
     stepping: SteppingParams = HYQ_STEPPING  # heuristic stepping (eqs. 5-12); its fields are set flat
 
     def __post_init__(self) -> None:

@@ -106,7 +106,11 @@ class CrawlPlanner:
         self.plane = self.fit(feet, fallback_normal=self.plane.normal)
         leg = self.sm.swing_leg
         proj = support_triangle_target(feet[:, :2], leg, self.p.com_margin_m)  # Fig. 6
-        com_tg = com_target_on_slope(proj, self.plane, self.height)  # eq. (2)
+        # Robot height: constant on flat ground, scaled by the cosine of the terrain inclination on slopes (the
+        # paper's suggestion, Section III): the CoM keeps its vertical distance from the plane, which keeps the
+        # legs inside their workspace when the CoM must stand vertically over the support triangle.
+        height = self.height * float(self.plane.normal[2]) if self.p.height_follows_slope else self.height
+        com_tg = com_target_on_slope(proj, self.plane, height)  # eq. (2)
         yaw_tg = yaw_from_ipsilateral_feet(feet)  # Fig. 4 right
         rpy_now = matrix_to_rpy(st.R_WB)
         # Roll and pitch of the terrain plane about the target heading.
