@@ -10,10 +10,10 @@ from quadcrawl.sim.scenario import apply_overrides, load_scenario
 
 __all__ = ["BENCH_SCENARIO", "format_bench", "run_bench"]
 
-BENCH_SCENARIO = "stand"  # the fixed scenario (becomes the flat crawl once the crawl exists)
+BENCH_SCENARIO = "flat"  # the fixed scenario: the blind crawl at 0.1 m/s on flat ground
 
 
-def run_bench(duration_s: float = 10.0) -> dict[str, Any]:
+def run_bench(duration_s: float = 20.0) -> dict[str, Any]:
     """Run the bench scenario once and return its figures (times in microseconds)."""
     scn = apply_overrides(load_scenario(BENCH_SCENARIO), duration_s=duration_s)
     m = run_scenario(scn, RunOptions(write_log=False)).metrics

@@ -81,7 +81,7 @@ def _parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="measure controller cost and simulation speed on a fixed scenario")
     b.add_argument("--json", action="store_true", help="print the figures as JSON on the last line")
-    b.add_argument("--duration", type=float, default=10.0, help="simulated seconds to run (default 10)")
+    b.add_argument("--duration", type=float, default=20.0, help="simulated seconds to run (default 20)")
 
     e = sub.add_parser("experiment", help="reproduce a figure or table of the paper")
     e.add_argument("name", help="experiment name, or 'all'")

@@ -66,7 +66,7 @@ class Controller:
         self.params = params or ControllerParams()
         self.planner = planner or StandPlanner()
         self.data = robot.model.createData()
-        self.kin = LegKinematics(robot)
+        self.kin = LegKinematics(robot, tol=5e-5)  # 0.05 mm: ample for joint references, fewer Newton steps
         self.posture = np.array(
             [
                 *self.params.posture_front,

@@ -71,6 +71,7 @@ class CrawlPlanner:
         self.transitions: list[Transition] = []  # every transition so far (for logs and tests)
         self._out: PlannerOutput | None = None
         self.contact_ticks = 0
+        self.reschedules = 0  # active phases rescheduled after a set-point change (Section IV-D)
 
     # -- set-up -------------------------------------------------------------------------------------------
     def reset(self, com_pos: np.ndarray, yaw: float, feet_pos: np.ndarray) -> None:
@@ -162,11 +163,14 @@ class CrawlPlanner:
             T_new = self.sm.t_move_body
             if tb < self.body.com.duration and 0.0 < tb < 0.6 * T_new:
                 self.body.reschedule(tb, T_new)
+                self.reschedules += 1
             else:  # too late in the phase to reschedule: it finishes as planned
                 self.sm.t_move_body = max(self.body.com.duration, tb)
         elif phase is Phase.SWING and self.swing is not None:
             ts = t - self.swing_t0
-            if not self.swing.reschedule(ts, self.sm.t_swing):
+            if self.swing.reschedule(ts, self.sm.t_swing):
+                self.reschedules += 1
+            else:
                 self.sm.t_swing = self.swing.duration
 
     # -- main -----------------------------------------------------------------------------------------------

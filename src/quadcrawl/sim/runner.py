@@ -213,6 +213,7 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
         "controller_tick_us": _stats_us(tick_s),
         "physics_step_us": _stats_us(physics_s),
         "touchdowns": int(getattr(ctrl.planner, "touchdowns", 0)),
+        "reschedules": int(getattr(ctrl.planner, "reschedules", 0)),
         "reflexes": {"step": None, "height": None},
         "final_pose": {
             "x": round(float(truth.base_pos[0]), 4),
