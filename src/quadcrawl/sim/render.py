@@ -1,22 +1,17 @@
 """Offscreen rendering from a camera that follows the robot, and MP4 writing.
 
-Headless machines render with EGL (``MUJOCO_GL=egl``), which this module selects when no GL backend was
-chosen and no display exists; it must be imported before MuJoCo creates a GL context.
+Headless machines render with EGL (``MUJOCO_GL=egl``), which ``quadcrawl/__init__.py`` selects when no GL
+backend was chosen and no display exists (MuJoCo reads it when first imported).
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from quadcrawl.errors import QuadcrawlError
-
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-    os.environ["MUJOCO_GL"] = "egl"
-
-import mujoco  # noqa: E402
 
 __all__ = ["FollowRenderer", "write_video"]
 
@@ -36,8 +31,11 @@ class FollowRenderer:
         self.camera = world.model.camera("follow").id
 
     def render(self) -> np.ndarray:
-        """The current frame (H, W, 3) uint8."""
+        """The current frame (H, W, 3) uint8. Shadows and reflections are off: on a CPU (software EGL) they
+        cost ~3x the rest of the frame (measured: 169 ms against 52 ms at 640x480)."""
         self._r.update_scene(self.world.data, camera=self.camera)
+        self._r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        self._r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         return self._r.render().copy()
 
     def close(self) -> None:

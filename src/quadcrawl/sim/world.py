@@ -68,6 +68,15 @@ class World:
         spec.visual.global_.offheight = 720
         spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
         spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+        spec.add_texture(
+            name="sky",
+            type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+            rgb1=[0.55, 0.68, 0.85],
+            rgb2=[0.12, 0.16, 0.22],
+            width=256,
+            height=256,
+        )
         spec.worldbody.add_light(name="sun", pos=[0, 0, 6], dir=[0.3, 0.2, -1], diffuse=[0.6, 0.6, 0.6])
         trunk = spec.body(self.names.base_body)
         trunk.add_camera(
