@@ -24,6 +24,7 @@ __all__ = [
     "com_target_on_slope",
     "diagonal_legs",
     "euler_rates_to_omega",
+    "euler_to_omega_dot",
     "robot_height",
     "support_triangle_target",
     "yaw_from_ipsilateral_feet",
@@ -96,6 +97,21 @@ def euler_rates_to_omega(rpy: np.ndarray, rpy_dot: np.ndarray) -> np.ndarray:
     return E @ rpy_dot
 
 
+def euler_to_omega_dot(rpy: np.ndarray, rpy_dot: np.ndarray, rpy_ddot: np.ndarray) -> np.ndarray:
+    """World-frame angular acceleration (3,) [rad/s^2]: d/dt (E(rpy) rpy_dot) = E rpy_ddot + Edot rpy_dot."""
+    _, pitch, yaw = rpy
+    _, pd, yd = rpy_dot
+    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    E_dot = np.array(
+        [
+            [-cy * sp * pd - sy * cp * yd, -cy * yd, 0.0],
+            [-sy * sp * pd + cy * cp * yd, -sy * yd, 0.0],
+            [-cp * pd, 0.0, 0.0],
+        ]
+    )
+    return euler_rates_to_omega(rpy, rpy_ddot) + E_dot @ rpy_dot
+
+
 @dataclass
 class BodyMotion:
     """Quintic CoM (3-D) and Euler-angle (roll, pitch, yaw) trajectories of one move-body phase."""
@@ -123,7 +139,7 @@ class BodyMotion:
         c, cd, cdd = self.com.eval(t)
         e, ed, edd = self.rpy.eval(t)
         R = rpy_to_matrix_zyx(*e)
-        return c, cd, cdd, R, euler_rates_to_omega(e, ed), euler_rates_to_omega(e, edd)
+        return c, cd, cdd, R, euler_rates_to_omega(e, ed), euler_to_omega_dot(e, ed, edd)
 
     def reschedule(self, t_now: float, duration_new: float) -> None:
         """Time rescheduling (Section IV-D): the remaining motion ends at ``duration_new`` [s] instead and the

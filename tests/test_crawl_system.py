@@ -1,0 +1,166 @@
+"""System tests of the blind crawl (Sections III and IV) in the real simulator: it walks where it is told
+(forward, sideways, backward, turning), at the commanded speed, on ramps and steps, without falling,
+within torque limits and with the CoM inside the support triangle; it idles on a zero command; a rerun
+gives the same result. The long runs are marked ``slow``."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadcrawl.sim.runner import RunOptions, RunResult, run_scenario
+from quadcrawl.sim.scenario import apply_overrides, load_scenario
+
+V_SET = 0.1  # [m/s] the flat scenario's set-point
+SPEED_TOL = 0.15  # relative
+
+
+def run(name: str, duration_s: float | None = None, sets: tuple[str, ...] = ()) -> RunResult:
+    scn = apply_overrides(load_scenario(name), duration_s=duration_s, sets=list(sets))
+    return run_scenario(scn, RunOptions(write_log=False))
+
+
+def steady_speed_x(res: RunResult) -> float:
+    """Least-squares slope [m/s] of the base x over the second half of the run."""
+    t, x = res.series["t"], res.series["base_pos"][:, 0]
+    half = t >= 0.5 * t[-1]
+    return float(np.polyfit(t[half], x[half], 1)[0])
+
+
+def turned_deg(res: RunResult) -> float:
+    """Yaw turned [deg] over the run, from the unwrapped yaw series (final_pose wraps to (-180, 180])."""
+    yaw = np.unwrap(res.series["rpy"][:, 2])
+    return float(np.degrees(yaw[-1] - yaw[0]))
+
+
+def assert_healthy(m: dict) -> None:
+    assert m["fell"] is False, m["warnings"]
+    assert m["max_torque_ratio"] <= 1.0
+    assert m["min_stability_margin_m"] is not None and m["min_stability_margin_m"] > 0.0
+    assert not any("mujoco" in w.lower() for w in m["warnings"]), m["warnings"]
+
+
+# -- default subset (short) ------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def flat20() -> RunResult:
+    return run("flat", 20.0)
+
+
+def test_flat_crawls_forward_without_falling(flat20: RunResult) -> None:
+    m = flat20.metrics
+    assert_healthy(m)
+    assert m["sim_time_s"] == pytest.approx(20.0, abs=1e-6)  # neither fell nor stopped early
+    assert m["final_pose"]["x"] > 1.2
+    assert abs(m["final_pose"]["y"]) < 0.2
+    assert abs(m["final_pose"]["yaw_deg"]) < 5.0
+    assert m["touchdowns"] >= 15
+    assert m["com_tracking_rms_m"] < 0.02
+    assert m["warnings"] == [], m["warnings"]
+
+
+def test_flat_steady_state_speed_tracks_the_set_point(flat20: RunResult) -> None:
+    v = steady_speed_x(flat20)
+    assert v == pytest.approx(V_SET, rel=SPEED_TOL)
+
+
+def test_flat_outputs_are_finite(flat20: RunResult) -> None:
+    for key in ("base_pos", "rpy", "tau", "com", "com_des"):
+        assert np.all(np.isfinite(flat20.series[key])), key
+    for key in ("distance_m", "mean_speed_mps", "max_torque_ratio", "com_tracking_rms_m"):
+        assert math.isfinite(flat20.metrics[key]), key
+
+
+def test_crawl_is_deterministic() -> None:
+    a = run("flat", 6.0)
+    b = run("flat", 6.0)
+    assert a.metrics["final_pose"] == b.metrics["final_pose"]
+    assert a.metrics["touchdowns"] == b.metrics["touchdowns"]
+    np.testing.assert_array_equal(a.series["base_pos"], b.series["base_pos"])
+    assert a.metrics["final_pose"]["x"] > 0.1  # it did crawl (not a trivial comparison of two stands)
+
+
+def test_stand_idles_on_a_zero_command() -> None:
+    m = run("stand").metrics
+    assert m["fell"] is False
+    assert m["touchdowns"] == 0  # the crawl planner stayed in IDLE
+    assert math.hypot(m["final_pose"]["x"], m["final_pose"]["y"]) < 0.01
+    assert abs(m["distance_m"]) < 0.01
+
+
+def test_zero_command_after_motion_ends_standing_still(tmp_path: Path) -> None:
+    path = tmp_path / "stop.toml"
+    path.write_text(
+        'name = "stop"\nduration_s = 12.0\ncommand = { schedule = [[0.0, 0.1, 0.0, 0.0], [6.0, 0.0, 0.0, 0.0]] }\n',
+        encoding="utf-8",
+    )
+    res = run_scenario(load_scenario(str(path)), RunOptions(write_log=False))
+    m = res.metrics
+    assert_healthy(m)
+    assert m["sim_time_s"] == pytest.approx(12.0, abs=1e-6)
+    assert m["touchdowns"] >= 4  # it did walk first
+    t, pos = res.series["t"], res.series["base_pos"]
+    assert pos[-1, 0] > 0.3
+    last = t >= t[-1] - 3.0
+    x_last = pos[last, 0]
+    assert x_last.max() - x_last.min() < 0.02  # no more steps (a step moves the base by ~5 cm)
+    y_last = pos[last, 1]
+    assert y_last.max() - y_last.min() < 0.02
+
+
+# -- slow: full scenarios ----------------------------------------------------------------------------------------
+@pytest.mark.slow
+def test_flat_full() -> None:
+    m = run("flat").metrics
+    assert_healthy(m)
+    assert m["success"] is True
+    assert m["mean_speed_mps"] == pytest.approx(V_SET, rel=SPEED_TOL)
+    assert abs(m["final_pose"]["yaw_deg"]) < 5.0
+
+
+@pytest.mark.slow
+def test_sideways() -> None:
+    m = run("sideways").metrics
+    assert_healthy(m)
+    assert m["final_pose"]["y"] >= 1.4
+    assert abs(m["final_pose"]["x"]) < 0.3
+
+
+@pytest.mark.slow
+def test_turn_in_place() -> None:
+    res = run("turn")
+    m = res.metrics
+    assert_healthy(m)
+    assert turned_deg(res) >= 128.0  # 0.08 rad/s for 40 s is 183 deg
+    assert math.hypot(m["final_pose"]["x"], m["final_pose"]["y"]) < 0.5
+
+
+@pytest.mark.slow
+def test_ramp() -> None:
+    m = run("ramp").metrics
+    assert m["success"] is True, m["warnings"]
+    assert m["fell"] is False
+
+
+@pytest.mark.slow
+def test_step() -> None:
+    m = run("step").metrics
+    assert m["success"] is True, m["warnings"]
+    assert m["fell"] is False
+
+
+@pytest.mark.slow
+def test_speed_change_reschedules() -> None:
+    m = run("speed-change").metrics
+    assert m["fell"] is False, m["warnings"]
+    assert m["reschedules"] >= 1
+    assert m["max_torque_ratio"] <= 1.0
+
+
+@pytest.mark.slow
+def test_backward() -> None:
+    m = run("stand", 30.0, ("command.vx=-0.05",)).metrics  # stand: the flat ground without a goal
+    assert_healthy(m)
+    assert m["final_pose"]["x"] <= -1.0
