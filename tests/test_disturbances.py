@@ -116,9 +116,7 @@ def test_random_steps_are_deterministic_and_independent_of_query_order() -> None
 
 @pytest.mark.parametrize(("item", "kind"), [(Cart(mass_kg=27.0), "cart"), (Pulley(mass_kg=15.0), "pulley")])
 def test_cart_and_pulley_are_not_simulated_yet(item: Cart | Pulley, kind: str) -> None:
-    with pytest.raises(
-        UnsupportedFeatureError, match=rf"disturbance type '{kind}' is accepted by the schema"
-    ):
+    with pytest.raises(UnsupportedFeatureError, match=rf"disturbance type '{kind}' is accepted by the schema"):
         Disturbances((Push(0.0, 1.0, (1.0, 0.0, 0.0)), item), np.random.default_rng(0), DT)
 
 

@@ -91,9 +91,7 @@ def test_contact_frames_random_orthonormal_right_handed():
     n = rng.normal(size=(1000, 3)) * rng.uniform(0.1, 10.0, size=(1000, 1))  # not unit on purpose
     R = contact_frames(n)
     n_unit = n / np.linalg.norm(n, axis=1, keepdims=True)
-    np.testing.assert_allclose(
-        np.einsum("kji,kjl->kil", R, R), np.broadcast_to(np.eye(3), R.shape), atol=1e-12
-    )
+    np.testing.assert_allclose(np.einsum("kji,kjl->kil", R, R), np.broadcast_to(np.eye(3), R.shape), atol=1e-12)
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
     np.testing.assert_allclose(R[:, :, 2], n_unit, atol=1e-12)
 

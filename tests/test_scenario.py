@@ -270,11 +270,7 @@ STAIRS = {"type": "stairs", "x": 0.0, "rise": 0.1, "tread": 0.4, "count": 3}
         (minimal(terrain=[{**STAIRS, "direction": "sideways"}]), r"terrain\[0\].direction: unknown value"),
         (minimal(terrain=[{**STAIRS, "count": 0}]), r"terrain\[0\].count: must be >= 1"),
         (
-            minimal(
-                terrain=[
-                    {"type": "bricks", "x": 0, "length": 1, "width": 1, "count": 2, "size": [0.2, 0, 0.1]}
-                ]
-            ),
+            minimal(terrain=[{"type": "bricks", "x": 0, "length": 1, "width": 1, "count": 2, "size": [0.2, 0, 0.1]}]),
             r"terrain\[0\].size\[1\]: must be > 0",
         ),
         (
@@ -282,9 +278,7 @@ STAIRS = {"type": "stairs", "x": 0.0, "rise": 0.1, "tread": 0.4, "count": 3}
             r"terrain\[0\].position: required key is missing",
         ),
         (
-            minimal(
-                terrain=[{"type": "step", "x": 2.0, "height": 0.1}, {"type": "step", "x": 1.0, "height": 0.1}]
-            ),
+            minimal(terrain=[{"type": "step", "x": 2.0, "height": 0.1}, {"type": "step", "x": 1.0, "height": 0.1}]),
             r"terrain\[1\].x: course elements must have non-decreasing x",
         ),
         (
@@ -322,9 +316,7 @@ STAIRS = {"type": "stairs", "x": 0.0, "rise": 0.1, "tread": 0.4, "count": 3}
         ),
         (
             minimal(
-                disturbance=[
-                    {"type": "random_steps", "magnitude_n": [0, 4], "hold_s": [1, 3], "direction": [0, 0, 0]}
-                ]
+                disturbance=[{"type": "random_steps", "magnitude_n": [0, 4], "hold_s": [1, 3], "direction": [0, 0, 0]}]
             ),
             r"disturbance\[0\].direction: must be a non-zero vector",
         ),

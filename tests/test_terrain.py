@@ -29,9 +29,7 @@ def build(terrain: list[dict[str, Any]], seed: int = 0) -> tuple[mujoco.MjModel,
 def ray_down(model: mujoco.MjModel, data: mujoco.MjData, x: float, y: float = 0.0) -> tuple[float, str]:
     """Height [m] of the first surface under (x, y) and the name of the geom hit."""
     geom_id = np.zeros(1, dtype=np.int32)
-    dist = mujoco.mj_ray(
-        model, data, np.array([x, y, RAY_TOP]), np.array([0.0, 0.0, -1.0]), None, 1, -1, geom_id
-    )
+    dist = mujoco.mj_ray(model, data, np.array([x, y, RAY_TOP]), np.array([0.0, 0.0, -1.0]), None, 1, -1, geom_id)
     assert dist >= 0.0, f"nothing under ({x}, {y})"
     return RAY_TOP - dist, model.geom(int(geom_id[0])).name
 
@@ -61,9 +59,7 @@ def test_down_ramp_keeps_the_ground_solid() -> None:
     assert ray_down(model, data, 4.0)[0] == pytest.approx(-drop, abs=TOL)
     # The plane lies at the lowest course height, so nothing under the course is hollow.
     ground = model.geom("terrain/ground")
-    assert ground.type[0] == mujoco.mjtGeom.mjGEOM_PLANE and data.geom_xpos[ground.id][2] == pytest.approx(
-        -drop
-    )
+    assert ground.type[0] == mujoco.mjtGeom.mjGEOM_PLANE and data.geom_xpos[ground.id][2] == pytest.approx(-drop)
     # Beside the 2 m wide ramp the ground is lower, but still there.
     assert ray_down(model, data, 0.5, 1.5)[0] < -drop / 2
 
@@ -74,24 +70,18 @@ def test_ramp_is_solid_under_its_slope() -> None:
     geom_id = np.zeros(1, dtype=np.int32)
     for x in np.linspace(0.1, 1.9, 10):
         z = x * math.tan(math.radians(25.0)) - 0.05
-        dist = mujoco.mj_ray(
-            model, data, np.array([x, -3.0, z]), np.array([0.0, 1.0, 0.0]), None, 1, -1, geom_id
-        )
+        dist = mujoco.mj_ray(model, data, np.array([x, -3.0, z]), np.array([0.0, 1.0, 0.0]), None, 1, -1, geom_id)
         assert dist == pytest.approx(2.0, abs=1e-6)  # enters the ramp at its side, y = -1
 
 
 def test_step_up_and_down() -> None:
-    model, data, info = build(
-        [{"type": "step", "x": 1.0, "height": 0.15}, {"type": "step", "x": 2.0, "height": -0.25}]
-    )
+    model, data, info = build([{"type": "step", "x": 1.0, "height": 0.15}, {"type": "step", "x": 2.0, "height": -0.25}])
     assert ray_down(model, data, 0.9)[0] == pytest.approx(0.0, abs=TOL)
     assert ray_down(model, data, 1.1)[0] == pytest.approx(0.15, abs=TOL)
     assert ray_down(model, data, 1.9)[0] == pytest.approx(0.15, abs=TOL)
     assert ray_down(model, data, 2.1)[0] == pytest.approx(-0.10, abs=TOL)
     assert ray_down(model, data, 15.0, 5.0)[0] == pytest.approx(-0.10, abs=TOL)
-    np.testing.assert_allclose(
-        info.profile.height_at(np.array([0.9, 1.0, 1.5, 2.0, 3.0])), [0, 0.15, 0.15, -0.1, -0.1]
-    )
+    np.testing.assert_allclose(info.profile.height_at(np.array([0.9, 1.0, 1.5, 2.0, 3.0])), [0, 0.15, 0.15, -0.1, -0.1])
 
 
 @pytest.mark.parametrize("direction", ["up", "down"])
@@ -158,9 +148,7 @@ def test_box_stands_on_the_ground_where_it_is_put_and_is_yawed() -> None:
 STONES = {"type": "stones", "x": 1.0, "length": 1.0, "width": 0.8, "count": 25, "diameter": [0.04, 0.12]}
 
 
-def _scan_bumps(
-    model: mujoco.MjModel, data: mujoco.MjData, xs: np.ndarray, ys: np.ndarray, ground: float
-) -> int:
+def _scan_bumps(model: mujoco.MjModel, data: mujoco.MjData, xs: np.ndarray, ys: np.ndarray, ground: float) -> int:
     return sum(ray_down(model, data, float(x), float(y))[0] > ground + 1e-4 for x in xs for y in ys)
 
 
@@ -225,9 +213,7 @@ def test_bricks_have_their_size_random_yaw_and_density() -> None:
 
 def _stone_positions(seed: int) -> np.ndarray:
     model, data, _ = build([STONES, {"type": "bricks", "x": 2.5, "length": 1, "width": 1, "count": 5}], seed)
-    return np.array(
-        [data.geom_xpos[i] for i in range(model.ngeom) if model.geom(i).name[8:13] in ("stone", "brick")]
-    )
+    return np.array([data.geom_xpos[i] for i in range(model.ngeom) if model.geom(i).name[8:13] in ("stone", "brick")])
 
 
 def test_same_seed_same_world_other_seed_other_world() -> None:

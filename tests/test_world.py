@@ -28,9 +28,7 @@ def test_every_builtin_world_compiles_with_the_robot_intact(name: str, robot: Ro
         assert m.body(body_name).mass[0] > 1e-3
     # Spawned with the feet on the course ground, not inside it: no foot deeper than 1 mm.
     feet_z = world.data.site_xpos[world.io.foot_site][:, 2]
-    ground = np.array(
-        [world.terrain.ground_height_at(x) for x in world.data.site_xpos[world.io.foot_site][:, 0]]
-    )
+    ground = np.array([world.terrain.ground_height_at(x) for x in world.data.site_xpos[world.io.foot_site][:, 0]])
     assert np.all(feet_z - robot.foot_radius >= ground - 1e-3)
 
 

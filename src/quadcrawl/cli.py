@@ -71,9 +71,7 @@ def _parser() -> argparse.ArgumentParser:
         help="override a scenario field, e.g. controller.kp_joint=300 or command.vx=0.05",
     )
     r.add_argument("--out", type=Path, help="output folder (default runs/SCENARIO)")
-    r.add_argument(
-        "--video", action="store_true", help="write DIR/video.mp4 from a camera following the robot"
-    )
+    r.add_argument("--video", action="store_true", help="write DIR/video.mp4 from a camera following the robot")
     r.add_argument("--json", action="store_true", help="print the metrics JSON as the last line of stdout")
     r.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
 
@@ -114,8 +112,7 @@ def _summary(m: dict) -> str:
         f"sim {m['sim_time_s']:.1f} s in {m['wall_time_s']:.1f} s ({m['realtime_factor']}x real time)",
         f"  CoM tracking rms {m['com_tracking_rms_m']} m, GRF tracking rms {m['grf_tracking_rms_n']} N, "
         f"max torque ratio {m['max_torque_ratio']}, min stability margin {m['min_stability_margin_m']} m",
-        f"  controller tick median {m['controller_tick_us']['median']} us, "
-        f"p99 {m['controller_tick_us']['p99']} us",
+        f"  controller tick median {m['controller_tick_us']['median']} us, p99 {m['controller_tick_us']['p99']} us",
     ]
     lines += [f"  warning: {w}" for w in m["warnings"]]
     return "\n".join(lines)
@@ -185,11 +182,7 @@ def _cmd_experiment(args) -> int:
 
 
 def _cmd_view(args) -> int:
-    if (
-        sys.platform.startswith("linux")
-        and not os.environ.get("DISPLAY")
-        and not os.environ.get("WAYLAND_DISPLAY")
-    ):
+    if sys.platform.startswith("linux") and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         raise QuadcrawlError(
             "view: no display found (DISPLAY is not set); use 'quadcrawl run SCENARIO --video' to watch a run"
         )

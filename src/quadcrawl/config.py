@@ -106,9 +106,7 @@ class ControllerParams:
             )
         legs = [x.strip() for x in self.gait_sequence.split(",")]
         if sorted(legs) != sorted(LEG_NAMES):
-            raise ConfigError(
-                f"controller.gait_sequence: {self.gait_sequence!r} must name each of LF, RF, LH, RH once"
-            )
+            raise ConfigError(f"controller.gait_sequence: {self.gait_sequence!r} must name each of LF, RF, LH, RH once")
         if self.terrain_estimator not in ("vertical", "affine"):
             raise ConfigError(
                 f"controller.terrain_estimator: {self.terrain_estimator!r} is unknown (allowed: vertical, affine;"
@@ -117,8 +115,16 @@ class ControllerParams:
         if self.touchdown_ticks < 1:
             raise ConfigError(f"controller.touchdown_ticks: {self.touchdown_ticks!r} must be >= 1")
         if not 0.0 <= self.touchdown_after_fraction < 1.0:
-            raise ConfigError(f"controller.touchdown_after_fraction: {self.touchdown_after_fraction!r} must lie in [0, 1)")
-        for name in ("touchdown_max_speed_mps", "com_margin_m", "search_speed_mps", "leg_reach_m", "foothold_step_fraction"):
+            raise ConfigError(
+                f"controller.touchdown_after_fraction: {self.touchdown_after_fraction!r} must lie in [0, 1)"
+            )
+        for name in (
+            "touchdown_max_speed_mps",
+            "com_margin_m",
+            "search_speed_mps",
+            "leg_reach_m",
+            "foothold_step_fraction",
+        ):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"controller.{name}: {getattr(self, name)!r} must be > 0")
         if self.body_height_m is not None and not 0.2 <= self.body_height_m <= 0.9:

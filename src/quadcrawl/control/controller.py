@@ -33,8 +33,8 @@ class RobotState:
     """The controller's estimate of the robot's state at one trunk tick (world frame unless named).
 
     base_pos (3,) [m], R_WB (3, 3), omega (3,) [rad/s] world, com (3,) [m], com_vel (3,) [m/s],
-    feet_pos (4, 3) [m], feet_vel (4, 3) [m/s], J (4, 3, 3) leg Jacobians of the feet in the world frame, gravity_joints (12,)
-    [Nm], grf (4, 3) [N] estimated GRFs, contacts (4,) bool, q / qd (12,) joint positions / velocities.
+    feet_pos (4, 3) [m], feet_vel (4, 3) [m/s], J (4, 3, 3) leg Jacobians of the feet in the world frame,
+    gravity_joints (12,) [Nm], grf (4, 3) [N] estimated GRFs, contacts (4,) bool, q / qd (12,) joint positions / velocities.
     """
 
     t: float
@@ -164,9 +164,7 @@ class Controller:
             self._started = True
         plan = self.planner.update(s.t, st)
         wrench = self.trunk.desired_wrench(plan.trunk, st.com, st.com_vel, st.R_WB, st.omega)
-        grf, status = self.trunk.distribute(
-            wrench, st.feet_pos - st.com, plan.stance, plan.normals, plan.load_scale
-        )
+        grf, status = self.trunk.distribute(wrench, st.feet_pos - st.com, plan.stance, plan.normals, plan.load_scale)
         g = st.gravity_joints if self.params.leg_gravity_compensation else np.zeros(12)
         self.tau_ff = self.trunk.feedforward_torques(st.J, grf, g)
         self._joint_references(st, plan)

@@ -54,9 +54,7 @@ class TrunkController:
     def __init__(self, params: ControllerParams, mass: float, inertia_com: np.ndarray) -> None:
         self.params = params
         self.mass = mass  # [kg] whole robot
-        self.inertia_com = (
-            inertia_com  # (3, 3) [kg m^2] centroidal inertia (base-aligned) used for feed-forward
-        )
+        self.inertia_com = inertia_com  # (3, 3) [kg m^2] centroidal inertia (base-aligned) used for feed-forward
         self.qp = GrfQp(params.qp_solver)
         self.kp_com = np.array(params.kp_com)
         self.kd_com = np.array(params.kd_com)
@@ -74,11 +72,7 @@ class TrunkController:
         external_wrench: np.ndarray | None = None,
     ) -> np.ndarray:
         """W_d = W_vm + W_g (- W_ext when an estimate is given) (6,): force [N] and torque about the CoM [Nm]."""
-        force = (
-            self.kp_com * (ref.com_pos - com_pos)
-            + self.kd_com * (ref.com_vel - com_vel)
-            + self.mass * ref.com_acc
-        )
+        force = self.kp_com * (ref.com_pos - com_pos) + self.kd_com * (ref.com_vel - com_vel) + self.mass * ref.com_acc
         force[2] += self.mass * GRAVITY  # W_g
         I_world = R_WB @ self.inertia_com @ R_WB.T
         torque = (

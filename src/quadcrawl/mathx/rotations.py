@@ -66,6 +66,7 @@ def rotation_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
     """
     return pin.log3(R_des @ R.T)
 
+
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of 3-vectors or stacks (..., 3); much cheaper than ``np.cross`` for small arrays."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]

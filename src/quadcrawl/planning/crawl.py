@@ -58,9 +58,7 @@ class CrawlPlanner:
     """Planner of the statically stable crawl. ``command(t) -> (vx, vy, yaw_rate)`` is the user's
     set-point [m/s, m/s, rad/s] in the horizontal frame; ``hips_in_base`` (4, 3) [m] the HAA joints."""
 
-    def __init__(
-        self, params: ControllerParams, hips_in_base: np.ndarray, command: Command | None = None
-    ) -> None:
+    def __init__(self, params: ControllerParams, hips_in_base: np.ndarray, command: Command | None = None) -> None:
         self.p = params
         self.sp = params.stepping
         self.hips_in_base = np.asarray(hips_in_base, dtype=float)
@@ -143,7 +141,12 @@ class CrawlPlanner:
         target = np.array([target_xy[0], target_xy[1], z])  # blind: on the terrain plane
         R_WS = terrain_frame(n, R_WB[:, 0])  # swing frame = terrain frame (blind)
         self.swing = SwingTrajectory(
-            st.feet_pos[leg], target, R_WS, self.sm.t_swing, self.sp.step_height_m, self.sp.apex_ratio,
+            st.feet_pos[leg],
+            target,
+            R_WS,
+            self.sm.t_swing,
+            self.sp.step_height_m,
+            self.sp.apex_ratio,
             self.p.search_speed_mps,
         )
         self.swing_t0 = t
@@ -238,8 +241,9 @@ class CrawlPlanner:
         elif sm.phase is Phase.LOAD:
             load[leg] = sm.load_fraction(t)
         normals = np.tile(self.plane.normal, (4, 1))
-        return PlannerOutput(trunk=trunk, feet_pos=feet, feet_vel=feet_vel, stance=stance, load_scale=load,
-                             normals=normals)
+        return PlannerOutput(
+            trunk=trunk, feet_pos=feet, feet_vel=feet_vel, stance=stance, load_scale=load, normals=normals
+        )
 
     @property
     def phase(self) -> Phase:

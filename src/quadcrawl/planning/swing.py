@@ -73,8 +73,9 @@ class SwingTrajectory:
             if t_now >= 0.8 * t_apex_new:
                 return False
             rise = self.z.rise.reschedule(t_now, t_apex_new)
-            fall = Quintic.rest_to_rest(self.z.fall.eval(0.0)[0], self.z.fall.eval(self.z.fall.duration)[0],
-                                        duration_new - t_apex_new)
+            fall = Quintic.rest_to_rest(
+                self.z.fall.eval(0.0)[0], self.z.fall.eval(self.z.fall.duration)[0], duration_new - t_apex_new
+            )
         else:
             t_fall = t_now - self.z.t_apex
             rise = self.z.rise

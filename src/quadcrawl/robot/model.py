@@ -35,9 +35,7 @@ class RobotModel:
         self.joint_names: tuple[str, ...] = tuple(names)
         self.q_idx = np.array([self.model.joints[j].idx_q for j in jids])
         self.v_idx = np.array([self.model.joints[j].idx_v for j in jids])
-        self.foot_frame_ids = np.array(
-            [self.model.getFrameId(self.desc.foot_link_names[leg]) for leg in LEGS]
-        )
+        self.foot_frame_ids = np.array([self.model.getFrameId(self.desc.foot_link_names[leg]) for leg in LEGS])
         haa = [self.model.getJointId(self.desc.leg_joint_names[leg][0]) for leg in LEGS]
         self.hips_in_base = np.array([self.model.jointPlacements[j].translation for j in haa])  # (4, 3) [m]
         self.torque_limits = np.array([self.desc.joints[n].effort for n in names])
@@ -56,9 +54,7 @@ class RobotModel:
         q[self.q_idx] = q_joints
         return q
 
-    def v_pin(
-        self, v_base_in_base: np.ndarray, w_base_in_base: np.ndarray, qd_joints: np.ndarray
-    ) -> np.ndarray:
+    def v_pin(self, v_base_in_base: np.ndarray, w_base_in_base: np.ndarray, qd_joints: np.ndarray) -> np.ndarray:
         """Pinocchio velocity (nv,): base twist in the base frame [m/s, rad/s], joint rates (12,) [rad/s]."""
         v = np.empty(self.nv)
         v[:3] = v_base_in_base

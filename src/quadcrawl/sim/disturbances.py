@@ -107,18 +107,14 @@ class Disturbances:
         self._arrays = []
         for item in self.items:
             if isinstance(item, Wrench):
-                self._arrays.append(
-                    (np.array(item.point_in_base), np.array(item.force), np.array(item.torque))
-                )
+                self._arrays.append((np.array(item.point_in_base), np.array(item.force), np.array(item.torque)))
             elif isinstance(item, Push):
                 self._arrays.append((np.array(item.point_in_base), np.array(item.force), np.zeros(3)))
             else:
                 direction = np.array(item.direction) / np.linalg.norm(item.direction)
                 self._arrays.append((np.array(item.point_in_base), direction, np.zeros(3)))
         self._random: dict[int, RandomStepsForce] = {
-            i: RandomStepsForce(item, rng, dt)
-            for i, item in enumerate(items)
-            if isinstance(item, RandomSteps)
+            i: RandomStepsForce(item, rng, dt) for i, item in enumerate(items) if isinstance(item, RandomSteps)
         }
         self.reset()
 

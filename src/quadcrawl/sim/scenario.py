@@ -459,9 +459,7 @@ class _Table:
                 self.fail_at(f"{self.sub(key)}[{i}]", f"must be > 0, got {_fmt(v)}")
         return vec
 
-    def range2(
-        self, key: str, default: Any = _REQUIRED, *, allow_zero_min: bool = False
-    ) -> tuple[float, float]:
+    def range2(self, key: str, default: Any = _REQUIRED, *, allow_zero_min: bool = False) -> tuple[float, float]:
         lo, hi = self.vector(key, 2, default)
         low_ok = lo >= 0.0 if allow_zero_min else lo > 0.0
         rule = "0 <= min <= max" if allow_zero_min else "0 < min <= max"
@@ -806,9 +804,7 @@ def builtin_scenarios() -> dict[str, str]:
     for name, entry in _builtin_files().items():
         data = _parse_toml(entry.read_text(encoding="utf-8"), name)
         description = data.get("description", "")
-        out[name] = (
-            description.strip().splitlines()[0] if isinstance(description, str) and description else ""
-        )
+        out[name] = description.strip().splitlines()[0] if isinstance(description, str) and description else ""
     return out
 
 

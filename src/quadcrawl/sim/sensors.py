@@ -92,9 +92,7 @@ class SensorModel:
             imu_angvel_in_base=gyro,
             base_pos_in_world=truth.base_pos + self._pos_bias + self._g(n.base_pos_noise_std_m, 3),
             base_quat_xyzw=quat,
-            base_linvel_in_base=truth.base_linvel_in_base
-            + self._vel_bias
-            + self._g(n.base_vel_noise_std_mps, 3),
+            base_linvel_in_base=truth.base_linvel_in_base + self._vel_bias + self._g(n.base_vel_noise_std_mps, 3),
             base_angvel_in_base=gyro,
             foot_force_in_world=truth.foot_force_in_world if n.foot_force_sensors else None,
         )

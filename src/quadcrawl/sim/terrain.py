@@ -323,9 +323,7 @@ def _add_stones(
             geom.density = STONE_DENSITY
             movable.append(name)
         else:
-            geom = b.world.add_geom(
-                name=name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0.0, 0.0], pos=pos
-            )
+            geom = b.world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0.0, 0.0], pos=pos)
         b.style(geom, stones.friction, _RGBA_STONE)
 
 
@@ -347,9 +345,7 @@ def _add_bricks(
             geom.density = BRICK_DENSITY
             movable.append(name)
         else:
-            geom = b.world.add_geom(
-                name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=half, pos=pos, quat=_yaw_quat(yaw)
-            )
+            geom = b.world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=half, pos=pos, quat=_yaw_quat(yaw))
         b.style(geom, bricks.friction, _RGBA_BRICK)
 
 
