@@ -34,7 +34,8 @@ class RobotState:
 
     base_pos (3,) [m], R_WB (3, 3), omega (3,) [rad/s] world, com (3,) [m], com_vel (3,) [m/s],
     feet_pos (4, 3) [m], feet_vel (4, 3) [m/s], J (4, 3, 3) leg Jacobians of the feet in the world frame,
-    gravity_joints (12,) [Nm], grf (4, 3) [N] estimated GRFs, contacts (4,) bool, q / qd (12,) joint positions / velocities.
+    gravity_joints (12,) [Nm], grf (4, 3) [N] estimated GRFs, contacts (4,) bool, q / qd (12,) joint
+    positions / velocities.
     """
 
     t: float
