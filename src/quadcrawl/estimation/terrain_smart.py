@@ -217,8 +217,9 @@ def edge_pair_normals(feet_pos_in_world: np.ndarray) -> np.ndarray:
 # pallet causes (a 4 cm pallet under one foot of the 0.74 m x 0.66 m HyQ stance gives e_LS = 0.02, the
 # paper's value, and triangle tilts of 0.06-0.08 rad, i.e. (cos - 1)^2 of 3e-6..1e-5), so s must be
 # of order 1e6-1e7 for the weights to discriminate. gain = 2e8 gives s = 4e6 there: the three triangles
-# through the raised foot get W = 0.04-0.12 against W = 1 for the flat one, and the corrected normal is
-# within ~0.01 rad of the previous +z (the plain fit tilts by 0.04 rad). Since s grows with e_LS and the
+# through the raised foot get W = 0.02-0.11 against W = 1 for the flat one, and the corrected normal is
+# 0.007 rad from the previous +z (the plain fit tilts by 0.041 rad). With a 10 cm pallet (e_LS = 0.05)
+# the weights are <= 1e-3 and the corrected normal is within 3e-4 rad of +z (plain fit: 0.10 rad). Since s grows with e_LS and the
 # (cos - 1)^2 with the fourth power of the pallet height, a higher pallet is discounted even more strongly.
 DEFAULT_GAIN = 2.0e8  # [1/m]
 

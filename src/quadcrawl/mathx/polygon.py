@@ -33,8 +33,15 @@ def stability_margin(point: np.ndarray, feet: np.ndarray) -> float:
     """Signed distance [m] of ``point`` (x, y) to the edges of the support polygon of ``feet`` (n, 2+):
     positive inside, negative outside. With fewer than three feet (no area) the result is -(distance to the
     segment or point), never positive."""
-    hull = convex_hull(feet)
     p = np.asarray(point, dtype=float)[:2]
+    pts = np.asarray(feet, dtype=float)[:, :2]
+    if len(pts) == 3:  # a triangle is its own hull: orient it CCW (the common case of a crawl)
+        a, b, c = pts
+        area2 = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        if abs(area2) > 1e-12:
+            hull = pts if area2 > 0 else pts[::-1]
+            return _margin_convex(p, hull)
+    hull = convex_hull(pts)
     if len(hull) == 0:
         return -np.inf
     if len(hull) == 1:
@@ -43,6 +50,11 @@ def stability_margin(point: np.ndarray, feet: np.ndarray) -> float:
         a, b = hull
         t = np.clip(np.dot(p - a, b - a) / max(np.dot(b - a, b - a), 1e-12), 0.0, 1.0)
         return -float(np.linalg.norm(p - (a + t * (b - a))))
+    return _margin_convex(p, hull)
+
+
+def _margin_convex(p: np.ndarray, hull: np.ndarray) -> float:
+    """Signed distance of p to the edges of a CCW convex polygon (m >= 3, 2)."""
     a = hull
     b = np.roll(hull, -1, axis=0)
     edge = b - a

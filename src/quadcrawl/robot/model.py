@@ -132,9 +132,8 @@ class LegKinematics:
             err = feet_in_base - feet
             if np.max(np.abs(err)) < self.tol:
                 break
-            # Damped least squares per leg: dq = J^T (J J^T + lambda I)^-1 e
-            JJt = J @ J.transpose(0, 2, 1) + 1e-8 * np.eye(3)
-            dq = np.einsum("lji,lj->li", J, np.linalg.solve(JJt, err[..., None])[..., 0])
+            # Newton step per leg: the leg Jacobians are square (3 joints, point foot; footnote 8)
+            dq = np.linalg.solve(J, err[..., None])[..., 0]
             q = np.clip(q + dq.reshape(12), self.robot.joint_lower, self.robot.joint_upper)
         else:
             err = feet_in_base - self.foot_positions(q)

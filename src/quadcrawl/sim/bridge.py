@@ -163,9 +163,6 @@ class MjRobotIO:
 
     def trunk_touches(self, data: mujoco.MjData) -> bool:
         """Whether any trunk geom is in contact with anything."""
-        trunk = set(int(g) for g in self.trunk_geoms)
-        for k in range(data.ncon):
-            c = data.contact[k]
-            if int(c.geom1) in trunk or int(c.geom2) in trunk:
-                return True
-        return False
+        if data.ncon == 0:
+            return False
+        return bool(np.isin(data.contact.geom[: data.ncon], self.trunk_geoms).any())
