@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from quadcrawl.errors import ConfigError
+from quadcrawl.estimation.terrain_smart import SmartTerrainParams
 from quadcrawl.planning.stepping import SteppingParams
 
 __all__ = ["ControllerParams", "SIM_DT"]
@@ -69,7 +70,10 @@ class ControllerParams:
     com_margin_m: float = 0.06  # [m] d: CoM target distance from the middle of the diagonal (Fig. 6)
     body_height_m: float | None = 0.52  # [m] h_r, CoM height above the terrain plane; None: as at start
     height_follows_slope: bool = True  # h_r scaled by cos(terrain inclination) (Section III)
-    terrain_estimator: str = "vertical"  # terrain plane fit through the stance feet: vertical | affine
+    terrain_estimator: str = "smart"  # terrain plane through the stance feet: vertical | affine | smart (VI-C)
+    smart_threshold: float = 0.002  # [m] e_LS above which the smart correction acts (Section VI-D)
+    smart_gain: float = 2e8  # [1/m] s = smart_gain * e_LS in W of eq. (31)
+    smart_exponent: int = 2  # p of eq. (31)
     search_speed_mps: float = 0.15  # [m/s] searching motion along -n_t after the nominal swing
     leg_reach_m: float = 0.74  # [m] workspace limit: largest HAA-to-foot distance while searching
     touchdown_after_fraction: float = 0.5  # haptic touchdown accepted after this share of the swing
@@ -107,10 +111,20 @@ class ControllerParams:
         legs = [x.strip() for x in self.gait_sequence.split(",")]
         if sorted(legs) != sorted(LEG_NAMES):
             raise ConfigError(f"controller.gait_sequence: {self.gait_sequence!r} must name each of LF, RF, LH, RH once")
-        if self.terrain_estimator not in ("vertical", "affine"):
+        try:
+            self.smart_terrain  # noqa: B018 - validates the smart estimator's parameters now
+        except ConfigError as exc:
+            msg = str(exc)
+            for a, b in (
+                ("SmartTerrainParams.threshold", "controller.smart_threshold"),
+                ("SmartTerrainParams.gain", "controller.smart_gain"),
+                ("SmartTerrainParams.p", "controller.smart_exponent"),
+            ):
+                msg = msg.replace(a, b)
+            raise ConfigError(msg) from None
+        if self.terrain_estimator not in ("vertical", "affine", "smart"):
             raise ConfigError(
-                f"controller.terrain_estimator: {self.terrain_estimator!r} is unknown (allowed: vertical, affine;"
-                " 'smart' comes with the rough-terrain milestone)"
+                f"controller.terrain_estimator: {self.terrain_estimator!r} is unknown (allowed: vertical, affine, smart)"
             )
         if self.touchdown_ticks < 1:
             raise ConfigError(f"controller.touchdown_ticks: {self.touchdown_ticks!r} must be >= 1")
@@ -133,6 +147,11 @@ class ControllerParams:
             raise ConfigError(
                 f"controller.qp_solver: {self.qp_solver!r} is unknown (allowed: quadprog, daqp, proxsuite)"
             )
+
+    @property
+    def smart_terrain(self) -> SmartTerrainParams:
+        """Parameters of the smart terrain estimator (Section VI-C)."""
+        return SmartTerrainParams(threshold=self.smart_threshold, gain=self.smart_gain, p=self.smart_exponent)
 
     @property
     def sequence(self) -> tuple[int, ...]:

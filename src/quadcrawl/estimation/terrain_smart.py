@@ -219,8 +219,9 @@ def edge_pair_normals(feet_pos_in_world: np.ndarray) -> np.ndarray:
 # of order 1e6-1e7 for the weights to discriminate. gain = 2e8 gives s = 4e6 there: the three triangles
 # through the raised foot get W = 0.02-0.11 against W = 1 for the flat one, and the corrected normal is
 # 0.007 rad from the previous +z (the plain fit tilts by 0.041 rad). With a 10 cm pallet (e_LS = 0.05)
-# the weights are <= 1e-3 and the corrected normal is within 3e-4 rad of +z (plain fit: 0.10 rad). Since s grows with e_LS and the
-# (cos - 1)^2 with the fourth power of the pallet height, a higher pallet is discounted even more strongly.
+# the weights are <= 1e-3 and the corrected normal is within 3e-4 rad of +z (plain fit: 0.10 rad). Since s
+# grows with e_LS and (cos - 1)^2 with the fourth power of the pallet height, a higher pallet is discounted
+# even more strongly; a lower one (e_LS = 0.01, 2 cm) only mildly (weights 0.4-0.8).
 DEFAULT_GAIN = 2.0e8  # [1/m]
 
 

@@ -29,6 +29,7 @@ import numpy as np
 
 from quadcrawl.config import ControllerParams
 from quadcrawl.control.trunk import TrunkReference
+from quadcrawl.estimation.terrain_smart import SmartTerrainEstimator
 from quadcrawl.estimation.terrain_plane import PlaneFit, affine_fit, terrain_frame, terrain_roll_pitch, vertical_fit
 from quadcrawl.mathx.rotations import matrix_to_rpy, rpy_to_matrix_zyx
 from quadcrawl.planning.body_motion import (
@@ -63,7 +64,8 @@ class CrawlPlanner:
         self.sp = params.stepping
         self.hips_in_base = np.asarray(hips_in_base, dtype=float)
         self.command = command or _zero_command
-        self.fit = vertical_fit if params.terrain_estimator == "vertical" else affine_fit
+        self.smart = SmartTerrainEstimator(params.smart_terrain) if params.terrain_estimator == "smart" else None
+        self.fit = affine_fit if params.terrain_estimator == "affine" else vertical_fit
         self.sm = CrawlStateMachine(params.sequence, 1.0, 1.0, self.sp.load_unload_time_s)
         self.touchdowns = 0
         self.transitions: list[Transition] = []  # every transition so far (for logs and tests)
@@ -76,6 +78,9 @@ class CrawlPlanner:
         """Start standing still at the given CoM (3,) [m], yaw [rad] and feet (4, 3) [m] (world)."""
         self.feet_ref = np.array(feet_pos, dtype=float)
         self.plane = self.fit(self.feet_ref)
+        if self.smart is not None:
+            self.smart.reset(self.plane.normal)
+        self.plane_history: list[tuple[float, PlaneFit]] = []  # (t, plane) at every body-motion start
         self.height = self.p.body_height_m or robot_height(self.feet_ref, np.asarray(com_pos), self.plane.normal)
         rpy = np.array([0.0, 0.0, yaw])
         self.body = BodyMotion.plan(np.asarray(com_pos, float), rpy, np.asarray(com_pos, float), rpy, 1e-3)
@@ -102,7 +107,11 @@ class CrawlPlanner:
         """One-shot at the start of a body motion: terrain plane, CoM and orientation targets (Section III)."""
         feet = st.feet_pos
         self.feet_ref = feet.copy()  # stance feet references: where they actually are
-        self.plane = self.fit(feet, fallback_normal=self.plane.normal)
+        if self.smart is not None:
+            self.plane = self.smart.update(feet)  # Section VI-C: smart correction when e_LS is large
+        else:
+            self.plane = self.fit(feet, fallback_normal=self.plane.normal)
+        self.plane_history.append((t, self.plane))
         leg = self.sm.swing_leg
         proj = support_triangle_target(feet[:, :2], leg, self.p.com_margin_m)  # Fig. 6
         # Robot height: constant on flat ground, scaled by the cosine of the terrain inclination on slopes (the
