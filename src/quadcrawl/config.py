@@ -80,6 +80,16 @@ class ControllerParams:
     touchdown_max_speed_mps: float = 0.3  # [m/s] a foot faster than this is not touching down
     touchdown_ticks: int = 2  # trunk ticks the contact must last to count as a touchdown (debounce)
     foothold_step_fraction: float = 0.55  # share of the default step placed ahead of the hip (eq. 12: 1)
+    # -- reflexes (Section V) --
+    step_reflex: bool = True  # frontal impact in swing-up -> retract and step over (V-C)
+    step_reflex_threshold_n: float = 60.0  # [N] impact force on the swing foot
+    step_reflex_cone_deg: float = 60.0  # [deg] half-angle of the impact cone about the swing's backward axis
+    step_reflex_lag_m: float = 0.03  # [m] foot lag behind its reference that confirms an impact
+    step_reflex_height_m: float = 0.12  # [m] r_z, the maximum vertical retraction
+    step_reflex_min_time_s: float = 0.3  # [s] floor of T_rfx (eq. 22)
+    height_reflex: bool = True  # lower the trunk when the searching leg nears its workspace limit (V-B)
+    height_reflex_margin_m: float = 0.06  # [m] distance to the workspace limit that starts it
+    height_reflex_max_m: float = 0.12  # [m] largest lowering
     stepping: SteppingParams = HYQ_STEPPING  # heuristic stepping (eqs. 5-12); its fields are set flat
 
     def __post_init__(self) -> None:
@@ -124,7 +134,8 @@ class ControllerParams:
             raise ConfigError(msg) from None
         if self.terrain_estimator not in ("vertical", "affine", "smart"):
             raise ConfigError(
-                f"controller.terrain_estimator: {self.terrain_estimator!r} is unknown (allowed: vertical, affine, smart)"
+                f"controller.terrain_estimator: {self.terrain_estimator!r} is unknown"
+                " (allowed: vertical, affine, smart)"
             )
         if self.touchdown_ticks < 1:
             raise ConfigError(f"controller.touchdown_ticks: {self.touchdown_ticks!r} must be >= 1")

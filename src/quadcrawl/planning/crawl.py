@@ -29,8 +29,8 @@ import numpy as np
 
 from quadcrawl.config import ControllerParams
 from quadcrawl.control.trunk import TrunkReference
-from quadcrawl.estimation.terrain_smart import SmartTerrainEstimator
 from quadcrawl.estimation.terrain_plane import PlaneFit, affine_fit, terrain_frame, terrain_roll_pitch, vertical_fit
+from quadcrawl.estimation.terrain_smart import SmartTerrainEstimator
 from quadcrawl.mathx.rotations import matrix_to_rpy, rpy_to_matrix_zyx
 from quadcrawl.planning.body_motion import (
     BodyMotion,
@@ -43,6 +43,7 @@ from quadcrawl.planning.stand import PlannerOutput
 from quadcrawl.planning.state_machine import CrawlStateMachine, Phase, Transition
 from quadcrawl.planning.stepping import StepPlan, default_step, default_step_about_hip, phase_durations
 from quadcrawl.planning.swing import SwingTrajectory
+from quadcrawl.reflexes.step_reflex import StepReflexTrajectory, frontal_impact
 
 __all__ = ["CrawlPlanner"]
 
@@ -72,6 +73,11 @@ class CrawlPlanner:
         self._out: PlannerOutput | None = None
         self.contact_ticks = 0
         self.reschedules = 0  # active phases rescheduled after a set-point change (Section IV-D)
+        self.reflexes = {"step": 0, "height": 0}  # reflex activations (Section V)
+        self.reflex_pending = [False] * 4  # step reflexes missed in swing-down, done at the leg's next swing
+        self.in_reflex = False
+        self.height_offset = 0.0  # [m] trunk lowering of the height reflex (Section V-B)
+        self.height_reflex_active = False
 
     # -- set-up -------------------------------------------------------------------------------------------
     def reset(self, com_pos: np.ndarray, yaw: float, feet_pos: np.ndarray) -> None:
@@ -95,6 +101,11 @@ class CrawlPlanner:
         self.touchdowns = 0
         self.transitions = []
         self._started = False
+        self.reflexes = {"step": 0, "height": 0}
+        self.reflex_pending = [False] * 4
+        self.in_reflex = False
+        self.height_offset = 0.0
+        self.height_reflex_active = False
 
     def _plan_steps(self, cmd: tuple[float, float, float]) -> StepPlan:
         plan = default_step(np.array(cmd[:2]), cmd[2], self.sp)  # eq. (5)
@@ -107,6 +118,10 @@ class CrawlPlanner:
         """One-shot at the start of a body motion: terrain plane, CoM and orientation targets (Section III)."""
         feet = st.feet_pos
         self.feet_ref = feet.copy()  # stance feet references: where they actually are
+        # The height reflex ends here: the new body motion starts from the actual (lowered) CoM and goes back
+        # to the nominal height above the new terrain plane.
+        self.height_offset = 0.0
+        self.height_reflex_active = False
         if self.smart is not None:
             self.plane = self.smart.update(feet)  # Section VI-C: smart correction when e_LS is large
         else:
@@ -160,6 +175,60 @@ class CrawlPlanner:
         )
         self.swing_t0 = t
 
+    def _start_step_reflex(self, t: float, st, leg: int, r_x: float) -> None:
+        """Replace the swing by the step reflex from the actual foot (Section V-C, eqs. 22-23)."""
+        sw = self.swing
+        ts = t - self.swing_t0
+        t_rfx = max(self.sm.t_swing - ts, self.p.step_reflex_min_time_s)  # eq. (22), with a floor (ours)
+        self.swing = StepReflexTrajectory(
+            st.feet_pos[leg], sw.p_tg, sw.R, r_x, self.p.step_reflex_height_m, t_rfx, self.p.search_speed_mps
+        )
+        self.swing_t0 = t
+        self.in_reflex = True
+        self.reflexes["step"] += 1
+        log.debug("step reflex on leg %d at t=%.2f (r_x=%.3f m)", leg, t, r_x)
+
+    def _check_step_reflex(self, t: float, st, leg: int) -> None:
+        """Frontal impact detection during the swing (Fig. 13): reflex in swing-up, scheduled in swing-down."""
+        sw = self.swing
+        ts = t - self.swing_t0
+        ref, ref_vel, searching = sw.reference(ts)
+        if searching or self.in_reflex:
+            return
+        p = self.p
+        up = sw.swing_up(ts)
+        # In swing-down a touchdown's friction also pushes the foot back; only a force close to horizontal
+        # (a riser hit: half the cone) counts as a missed reflex there.
+        cone = p.step_reflex_cone_deg if up else 0.5 * p.step_reflex_cone_deg
+        hit = frontal_impact(
+            st.grf[leg],
+            sw.R,
+            st.feet_pos[leg],
+            ref,
+            p.step_reflex_threshold_n,
+            cone,
+            p.step_reflex_lag_m,
+            st.feet_vel[leg],
+            ref_vel,
+        )
+        if not hit:
+            return
+        if up:
+            r_x = float(sw.R[:, 0] @ (ref - sw.p_lo))  # eq. (23): distance covered along the swing X axis
+            self._start_step_reflex(t, st, leg, r_x)
+        else:
+            self.reflex_pending[leg] = True
+
+    def _height_reflex(self, t: float, dt: float, st, leg: int, ref: np.ndarray) -> None:
+        """Section V-B: lower the trunk while the searching foot nears its workspace limit."""
+        hip_w = st.base_pos + st.R_WB @ self.hips_in_base[leg]
+        if np.linalg.norm(ref - hip_w) > self.p.leg_reach_m - self.p.height_reflex_margin_m:
+            if not self.height_reflex_active:
+                self.height_reflex_active = True
+                self.reflexes["height"] += 1
+                log.debug("height reflex for leg %d at t=%.2f", leg, t)
+            self.height_offset = max(self.height_offset - self.p.search_speed_mps * dt, -self.p.height_reflex_max_m)
+
     def _touchdown(self, t: float, st, leg: int) -> None:
         self.feet_ref[leg] = st.feet_pos[leg]
         self.touchdowns += 1
@@ -190,8 +259,8 @@ class CrawlPlanner:
         """References at time t [s] for the controller's estimate ``st`` (a RobotState)."""
         cmd = tuple(float(c) for c in self.command(t))
         moving = any(abs(c) > 1e-9 for c in cmd)
-        if self.t_last is not None:
-            self.yaw_des += cmd[2] * (t - self.t_last)
+        dt = 0.0 if self.t_last is None else t - self.t_last
+        self.yaw_des += cmd[2] * dt
         self.t_last = t
         if cmd != self.last_cmd:
             if self.last_cmd is not None:
@@ -202,8 +271,10 @@ class CrawlPlanner:
         sm = self.sm
         touchdown = False
         if sm.phase is Phase.SWING and self.swing is not None:
-            ts = t - self.swing_t0
             leg = sm.swing_leg
+            if self.p.step_reflex:
+                self._check_step_reflex(t, st, leg)
+            ts = t - self.swing_t0
             # Haptic touchdown: the GRF estimate says contact *and* the foot has stopped (the swing leg's own
             # acceleration also shows in the torque-based estimate, but then the foot is moving fast).
             in_contact = (
@@ -216,6 +287,8 @@ class CrawlPlanner:
                 touchdown = True  # haptic touchdown
             else:
                 ref, _, searching = self.swing.reference(ts)
+                if searching and self.p.height_reflex:
+                    self._height_reflex(t, dt, st, leg, ref)
                 hip_w = st.base_pos + st.R_WB @ self.hips_in_base[leg]
                 if searching and np.linalg.norm(ref - hip_w) > self.p.leg_reach_m:
                     touchdown = True  # workspace limit: stance is triggered in any case
@@ -234,6 +307,8 @@ class CrawlPlanner:
     def _output(self, t: float) -> PlannerOutput:
         sm = self.sm
         c, cd, cdd, R, w, wd = self.body.reference(t - self.body_t0)
+        if self.height_offset != 0.0:
+            c = c + np.array([0.0, 0.0, self.height_offset])
         trunk = TrunkReference(com_pos=c, com_vel=cd, com_acc=cdd, R_des=R, omega=w, omega_dot=wd)
         feet = self.feet_ref.copy()
         feet_vel = np.zeros((4, 3))

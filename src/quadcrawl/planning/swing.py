@@ -55,6 +55,10 @@ class SwingTrajectory:
         depth = self.search_speed * (t - self.duration)
         return self.p_tg - depth * n, -self.search_speed * n, True
 
+    def swing_up(self, t: float) -> bool:
+        """Whether the foot is still rising (before the apex): where the step reflex may trigger."""
+        return t < self.z.t_apex
+
     def touchdown_allowed(self, t: float, fraction: float) -> bool:
         """Whether a haptic touchdown is accepted at swing time t [s]: after ``fraction`` of the swing (the
         foot has left the ground; earlier contacts are the lift-off itself) or while searching."""

@@ -1,0 +1,486 @@
+"""Section VI-C/D: the smart terrain estimator on a pallet (one foot, the lateral pair, the "diamond").
+
+HyQ crawls blind at 0.1 m/s past a pallet under its left feet (the built-in scenario ``pallet``): first LF
+alone stands on it, then LF and LH (the lateral pair), then LF steps off (LH alone on it) and LH too. The
+crossing is run twice, with the plain vertical fit (eqs. 24-26, ``terrain_estimator = "vertical"``) and with
+the smart correction (eqs. 29-31, ``"smart"``). A third case builds the paper's "diamond": a short crawl on
+flat ground gives the first-cycle touchdown points of RH (the first leg to step) and LF (the last); two
+small pallets of the same height placed there make the four stance feet, after LF's touchdown, two diagonal
+feet up and two down.
+
+Measured, at every body-motion start (where the planner fits the plane): the stance feet (the simulator's
+foot sites) and which of them stand on a pallet, the e_LS of the vertical fit through them (Section VI-C,
+e_LS = ||A x - b||_2) and the one the planner computed from its own state estimate (``plane_history``).
+Closed form: for 4 feet the fit's residual vector lies in the one-dimensional null space of A^T, spanned by
+a unit vector v; feet raised by h give e_LS = h |sum_{raised} v_k|. On a rectangle v = (1, -1, 1, -1) / 2
+in the order LF, RF, LH, RH: one foot up gives h / 2, a diagonal pair h, a lateral pair 0.
+Also the trunk's vertical excursion (max - min of the base height) and its roll / pitch excursions in each
+phase, plain fit vs smart estimator. The paper: the smart estimator removes the "up and down" motion while
+one foot is on the pallet (Section VI-D), and keeps the plane in the diamond.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from quadcrawl.experiments import Experiment, ExperimentResult
+
+__all__ = ["EXPERIMENT", "run"]
+
+LEGS = ("LF", "RF", "LH", "RH")  # quadcrawl's leg order
+SCENARIO = "pallet"  # built-in scenario of the crossing
+ESTIMATORS = ("vertical", "smart")  # plain vertical fit vs the Section VI-C correction
+PAPER_E_LS_ONE_FOOT_M = 0.02  # [m] Section VI-D, "single pallet example"
+PAPER_E_LS_DIAMOND_M = 0.031  # [m] Section VI-D, "diamond" support
+PAPER_THRESHOLD_M = 0.002  # [m] threshold of intervention of the correction (Section VI-D)
+DIAMOND_PALLET_SIZE_M = (0.25, 0.25)  # [m] footprint of each of the two diamond pallets (our choice)
+DIAMOND_LEARN_S = 4.0  # [s] flat crawl that gives the first-cycle touchdowns of RH and LF
+DIAMOND_AFTER_S = 3.0  # [s] the diamond run goes on this long after the diamond's body-motion start
+PHASES = {  # phase name -> the set of feet on the pallet
+    "one_foot_LF": frozenset({"LF"}),
+    "lateral_pair": frozenset({"LF", "LH"}),
+    "one_foot_LH": frozenset({"LH"}),
+}
+
+
+@dataclass
+class _Run:
+    """What one simulation recorded: trunk series and the stance feet at every body-motion start."""
+
+    t: list[float] = field(default_factory=list)  # [s]
+    base: list[np.ndarray] = field(default_factory=list)  # (3,) [m] base origin (truth)
+    com: list[np.ndarray] = field(default_factory=list)  # (3,) [m] whole-robot CoM (truth)
+    rpy: list[np.ndarray] = field(default_factory=list)  # (3,) [rad] trunk roll, pitch, yaw (truth)
+    events: list[dict] = field(default_factory=list)  # one per body-motion start
+    touchdowns: list[tuple[float, str, np.ndarray]] = field(default_factory=list)  # (t, leg, foot (3,) [m])
+    fell: bool = False
+    fall_reason: str = ""
+    goal_reached: bool = False
+
+
+def _null_vector(feet_xy: np.ndarray) -> np.ndarray:
+    """Unit vector (4,) spanning the null space of A^T, A = [x y 1] of the 4 feet (4, 2) (eq. 25)."""
+    A = np.column_stack([feet_xy, np.ones(len(feet_xy))])
+    _, _, Vt = np.linalg.svd(A.T)
+    v = Vt[-1]
+    return v if v[0] >= 0.0 else -v
+
+
+def _closed_form_e_ls(feet_xy: np.ndarray, raised: np.ndarray, height: float) -> float:
+    """e_LS [m] of the vertical fit when the feet ``raised`` (4,) bool are ``height`` [m] above the others."""
+    v = _null_vector(feet_xy)
+    return float(abs(height * v[raised].sum()))
+
+
+def _simulate(scn, until_t: float | None = None, stop_on_goal: bool = True) -> tuple[_Run, object]:
+    """Run ``scn`` closed-loop (until ``until_t`` [s] or its duration / goal / a fall); returns the record."""
+    from quadcrawl.config import SIM_DT, ControllerParams
+    from quadcrawl.estimation.terrain_plane import vertical_fit
+    from quadcrawl.mathx.rotations import matrix_to_rpy, quat_xyzw_to_matrix
+    from quadcrawl.planning.state_machine import Phase
+    from quadcrawl.sim.runner import FALL_HEIGHT_M, FALL_TILT_DEG, make_controller
+    from quadcrawl.sim.world import World
+
+    params = ControllerParams.from_table(scn.controller)
+    ctrl = make_controller(params, scn.command.at)
+    world = World(scn, ctrl.posture, robot=ctrl.robot)
+    rec = _Run()
+    t_end = scn.duration_s if until_t is None else min(until_t, scn.duration_s)
+    n_ticks = int(round(t_end / SIM_DT))
+    dec = params.decimation
+    n_planes = n_trans = 0
+    for k in range(n_ticks):
+        world.step(ctrl.step(world.sensors()))
+        planner = ctrl.planner
+        history = getattr(planner, "plane_history", [])
+        while n_planes < len(history):  # a body motion started on this tick: the plane was just fitted
+            t_fit, plane = history[n_planes]
+            n_planes += 1
+            feet = world.data.site_xpos[world.io.foot_site].copy()
+            fit = vertical_fit(feet)
+            rec.events.append(
+                {
+                    "t": float(t_fit),
+                    "feet": feet,
+                    "e_ls_true": fit.residual,
+                    "e_ls_planner": float(plane.residual),
+                    "plane_roll": float(plane.roll),
+                    "plane_pitch": float(plane.pitch),
+                }
+            )
+        transitions = planner.transitions
+        while n_trans < len(transitions):
+            tr = transitions[n_trans]
+            n_trans += 1
+            if tr.to is Phase.LOAD:  # the leg that touched down
+                foot = world.data.site_xpos[world.io.foot_site][tr.leg].copy()
+                rec.touchdowns.append((float(tr.t), LEGS[tr.leg], foot))
+        if k % dec:
+            continue
+        truth = world.truth()
+        R = quat_xyzw_to_matrix(truth.base_quat_xyzw)
+        rec.t.append(world.time)
+        rec.base.append(np.array(truth.base_pos, dtype=float))
+        rec.com.append(world.com_in_world())
+        rec.rpy.append(matrix_to_rpy(R))
+        tilt = math.degrees(math.acos(float(np.clip(R[2, 2], -1.0, 1.0))))
+        height = float(truth.base_pos[2] - world.terrain.ground_height_at(float(truth.base_pos[0])))
+        if height < FALL_HEIGHT_M or tilt > FALL_TILT_DEG or world.io.trunk_touches(world.data):
+            rec.fell = True
+            rec.fall_reason = f"t={world.time:.2f} s: height {height:.2f} m, tilt {tilt:.0f} deg"
+            break
+        if scn.goal.x_m is not None and truth.base_pos[0] >= scn.goal.x_m:
+            rec.goal_reached = True
+            if stop_on_goal:
+                break
+    return rec, world
+
+
+def _label_events(rec: _Run, ground_z: float, height: float) -> None:
+    """Mark each event's feet on a pallet: higher than the ground feet by more than half its height."""
+    for ev in rec.events:
+        raised = ev["feet"][:, 2] > ground_z + 0.5 * height
+        ev["raised"] = raised
+        ev["on_pallet"] = frozenset(leg for leg, r in zip(LEGS, raised, strict=True) if r)
+        ev["e_ls_closed_form"] = _closed_form_e_ls(ev["feet"][:, :2], raised, height)
+
+
+def _phase_windows(rec: _Run, feet_up: frozenset) -> list[tuple[float, float, dict]]:
+    """Intervals [t_i, t_{i+1}) between body-motion starts whose stance has exactly ``feet_up`` raised."""
+    out = []
+    t_last = rec.t[-1] if rec.t else 0.0
+    for i, ev in enumerate(rec.events):
+        if ev["on_pallet"] == feet_up:
+            t1 = rec.events[i + 1]["t"] if i + 1 < len(rec.events) else t_last
+            out.append((ev["t"], t1, ev))
+    return out
+
+
+def _merge(windows: list[tuple[float, float, dict]]) -> tuple[float, float] | None:
+    """The span (t0, t1) [s] of the first run of consecutive windows, None if there are none."""
+    if not windows:
+        return None
+    t0, t1 = windows[0][0], windows[0][1]
+    for a, b, _ in windows[1:]:
+        if a - t1 > 1e-6:
+            break
+        t1 = b
+    return t0, t1
+
+
+def _excursions(rec: _Run, span: tuple[float, float] | None, t_steady: float | None = None) -> dict | None:
+    """Trunk excursions (max - min) over span (t0, t1) [s]: base and CoM height [m], roll and pitch [deg].
+
+    The ``steady_*`` values start at ``t_steady`` [s] (the phase's second body-motion start): by then the
+    trunk has made the one-off rise of a quarter of the pallet height that both estimators share (the plane
+    passes through the feet's mean), and what is left is the up-and-down motion of Section VI-C.
+    """
+    if span is None:
+        return None
+    t = np.asarray(rec.t)
+    m = (t >= span[0]) & (t < span[1])
+    if not m.any():
+        return None
+    base_z = np.asarray(rec.base)[:, 2]
+    com_z = np.asarray(rec.com)[:, 2]
+    rpy = np.degrees(np.asarray(rec.rpy))
+    out = {
+        "t_start_s": round(float(span[0]), 3),
+        "t_end_s": round(float(span[1]), 3),
+        "base_z_excursion_m": float(np.ptp(base_z[m])),
+        "com_z_excursion_m": float(np.ptp(com_z[m])),
+        "com_z_rise_m": float(com_z[m].mean() - com_z[0]),
+        "roll_excursion_deg": float(np.ptp(rpy[m, 0])),
+        "pitch_excursion_deg": float(np.ptp(rpy[m, 1])),
+    }
+    ms = m & (t >= t_steady) if t_steady is not None else np.zeros_like(m)
+    if ms.sum() > 1:
+        out.update(
+            {
+                "steady_t_start_s": round(float(t_steady), 3),
+                "steady_base_z_excursion_m": float(np.ptp(base_z[ms])),
+                "steady_com_z_excursion_m": float(np.ptp(com_z[ms])),
+                "steady_com_z_std_m": float(np.std(com_z[ms])),
+                "steady_roll_excursion_deg": float(np.ptp(rpy[ms, 0])),
+                "steady_pitch_excursion_deg": float(np.ptp(rpy[ms, 1])),
+            }
+        )
+    return out
+
+
+def _e_ls_stats(windows: list[tuple[float, float, dict]]) -> dict | None:
+    """e_LS [m] of the vertical fit over the body-motion starts of a phase (truth feet, planner, closed form)."""
+    if not windows:
+        return None
+    evs = [w[2] for w in windows]
+    true = np.array([e["e_ls_true"] for e in evs])
+    return {
+        "n_body_motions": len(evs),
+        "e_ls_first_m": float(true[0]),
+        "e_ls_mean_m": float(true.mean()),
+        "e_ls_min_m": float(true.min()),
+        "e_ls_max_m": float(true.max()),
+        "e_ls_planner_first_m": float(evs[0]["e_ls_planner"]),
+        "e_ls_closed_form_first_m": float(evs[0]["e_ls_closed_form"]),
+        "plane_roll_first_deg": math.degrees(evs[0]["plane_roll"]),
+        "plane_pitch_first_deg": math.degrees(evs[0]["plane_pitch"]),
+        "plane_roll_max_abs_deg": float(max(abs(math.degrees(e["plane_roll"])) for e in evs)),
+        "plane_pitch_max_abs_deg": float(max(abs(math.degrees(e["plane_pitch"])) for e in evs)),
+    }
+
+
+def _with(scn, controller: dict | None = None, terrain: list | None = None, **top):
+    """A copy of the scenario ``scn`` with the controller table updated / terrain replaced, re-validated."""
+    from quadcrawl.sim.scenario import parse_scenario, scenario_to_dict
+
+    data = scenario_to_dict(scn)
+    data["controller"] = {**dict(data.get("controller") or {}), **(controller or {})}
+    if terrain is not None:
+        data["terrain"] = terrain
+    data.update(top)
+    return parse_scenario(data, scn.source)
+
+
+def _pallet_height(scn) -> float:
+    from quadcrawl.sim.scenario import Box
+
+    boxes = [e for e in scn.terrain if isinstance(e, Box)]
+    if len(boxes) != 1:
+        raise ValueError(f"scenario {scn.name!r}: expected exactly one box (the pallet), found {len(boxes)}")
+    return float(boxes[0].size[2])
+
+
+def _crossing(scn, estimator: str) -> tuple[_Run, dict]:
+    """The pallet crossing with ``estimator``: the record and its numbers."""
+    height = _pallet_height(scn)
+    rec, _ = _simulate(_with(scn, {"terrain_estimator": estimator}))
+    ground_z = float(np.median(rec.events[0]["feet"][:, 2])) if rec.events else 0.0
+    _label_events(rec, ground_z, height)
+    numbers: dict = {
+        "terrain_estimator": estimator,
+        "fell": rec.fell,
+        "fall_reason": rec.fall_reason,
+        "goal_reached": rec.goal_reached,
+        "sim_time_s": round(rec.t[-1], 3) if rec.t else 0.0,
+        "touchdowns": len(rec.touchdowns),
+        "phases": {},
+    }
+    crossing = [ev["t"] for ev in rec.events if ev["on_pallet"]]
+    for name, up in PHASES.items():
+        windows = _phase_windows(rec, up)
+        t_steady = windows[1][0] if len(windows) > 1 else None
+        numbers["phases"][name] = {
+            "e_ls": _e_ls_stats(windows),
+            "trunk": _excursions(rec, _merge(windows), t_steady),
+        }
+    if crossing:
+        i_last = max(i for i, ev in enumerate(rec.events) if ev["on_pallet"])
+        t_off = rec.events[i_last + 1]["t"] if i_last + 1 < len(rec.events) else rec.t[-1]
+        numbers["crossing"] = _excursions(rec, (crossing[0], t_off))
+    else:
+        numbers["crossing"] = None
+    return rec, numbers
+
+
+def _diamond(scn, height: float) -> tuple[dict, dict]:
+    """The diamond case with each estimator: pallets under RH's and LF's first-cycle touchdowns."""
+    flat = _with(scn, terrain=[], goal={"x_m": 100.0})  # no goal stop within the short runs
+    learn, _ = _simulate(flat, until_t=DIAMOND_LEARN_S)
+    first: dict[str, np.ndarray] = {}
+    for _t, leg, foot in learn.touchdowns:
+        first.setdefault(leg, foot)
+    if "RH" not in first or "LF" not in first:
+        raise RuntimeError(f"diamond: the flat crawl did not step RH and LF within {DIAMOND_LEARN_S} s")
+    sx, sy = DIAMOND_PALLET_SIZE_M
+    terrain = [
+        {"type": "box", "position": [float(first[leg][0]), float(first[leg][1])], "size": [sx, sy, height]}
+        for leg in ("RH", "LF")
+    ]
+    t_lf = next(t for t, leg, _ in learn.touchdowns if leg == "LF")
+    out: dict = {
+        "pallet_size_m": [sx, sy, height],
+        "pallets_at_m": {leg: [round(float(first[leg][0]), 4), round(float(first[leg][1]), 4)] for leg in ("RH", "LF")},
+    }
+    per_est: dict = {}
+    ground_z = float(np.median(learn.events[0]["feet"][:, 2]))
+    for est in ESTIMATORS:
+        scn_d = _with(scn, {"terrain_estimator": est}, terrain=terrain, goal={"x_m": 100.0})
+        rec, _ = _simulate(scn_d, until_t=t_lf + DIAMOND_AFTER_S + 1.0)
+        _label_events(rec, ground_z, height)
+        ev = next((e for e in rec.events if e["on_pallet"] == frozenset({"LF", "RH"})), None)
+        per_est[est] = {
+            "fell": rec.fell,
+            "diamond_found": ev is not None,
+            "t_s": round(ev["t"], 3) if ev else None,
+            "feet_z_m": ev["feet"][:, 2].round(4).tolist() if ev else None,
+            "e_ls_m": float(ev["e_ls_true"]) if ev else None,
+            "e_ls_planner_m": float(ev["e_ls_planner"]) if ev else None,
+            "e_ls_closed_form_m": float(ev["e_ls_closed_form"]) if ev else None,
+            "plane_roll_deg": math.degrees(ev["plane_roll"]) if ev else None,
+            "plane_pitch_deg": math.degrees(ev["plane_pitch"]) if ev else None,
+        }
+    out["estimators"] = per_est
+    return out, per_est
+
+
+def _plot(recs: dict[str, _Run], numbers: dict, height: float, path: Path) -> None:  # pragma: no cover - plotting only
+    """Base height, roll and pitch over time for both estimators, phases shaded; e_LS per body motion."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colors = {"vertical": "tab:red", "smart": "tab:blue"}
+    shade = {"one_foot_LF": "gold", "lateral_pair": "tab:green", "one_foot_LH": "tab:purple"}
+    fig, axes = plt.subplots(4, 1, figsize=(11, 11), sharex=True, constrained_layout=True)
+    for est, rec in recs.items():
+        t = np.asarray(rec.t)
+        base = np.asarray(rec.base)
+        rpy = np.degrees(np.asarray(rec.rpy))
+        axes[0].plot(t, base[:, 2], color=colors[est], lw=1.4, label=f"{est} fit")
+        axes[1].plot(t, rpy[:, 0], color=colors[est], lw=1.4, label=f"{est} fit")
+        axes[2].plot(t, rpy[:, 1], color=colors[est], lw=1.4, label=f"{est} fit")
+        ts = [ev["t"] for ev in rec.events]
+        axes[3].plot(ts, [ev["e_ls_true"] for ev in rec.events], "o-", color=colors[est], ms=3, lw=0.8, label=est)
+    ref = recs["smart"]  # shade the smart run's phases (the plain run's differ by a few tenths of a second)
+    for name, up in PHASES.items():
+        for i, (t0, t1, _) in enumerate(_phase_windows(ref, up)):
+            for ax in axes:
+                ax.axvspan(
+                    t0, t1, color=shade[name], alpha=0.15, lw=0, label=name.replace("_", " ") if i == 0 else None
+                )
+    for name, rec in recs.items():  # body-motion starts with LF alone on the pallet
+        for t0, _t1, _ in _phase_windows(rec, PHASES["one_foot_LF"]):
+            axes[0].axvline(t0, color=colors[name], lw=0.5, ls=":")
+    axes[3].axhline(PAPER_E_LS_ONE_FOOT_M, color="k", ls="--", lw=1, label="paper: one foot 0.02 m")
+    axes[3].axhline(PAPER_E_LS_DIAMOND_M, color="0.4", ls="-.", lw=1, label="paper: diamond 0.031 m")
+    axes[3].axhline(height / 2, color="tab:orange", ls=":", lw=1, label=f"rectangle, one foot: h/2 = {height / 2:g} m")
+    for est, marker in (("vertical", "s"), ("smart", "D")):
+        d = numbers["diamond"]["estimators"][est]
+        if d["e_ls_m"] is not None:
+            axes[3].plot(
+                [d["t_s"]],
+                [d["e_ls_m"]],
+                marker,
+                color=colors[est],
+                mec="k",
+                ms=6,
+                label=f"diamond ({est} run): {d['e_ls_m']:.3f} m, plane roll {d['plane_roll_deg']:.1f},"
+                f" pitch {d['plane_pitch_deg']:.1f} deg",
+            )
+    p = numbers["pallet"]
+    text = []
+    for est in ESTIMATORS:
+        tr = p[est]["phases"]["one_foot_LF"]["trunk"]
+        if tr is not None and "steady_com_z_excursion_m" in tr:
+            text.append(
+                f"{est}: LF alone on, CoM z up-down {100 * tr['steady_com_z_excursion_m']:.1f} cm (whole phase"
+                f" {100 * tr['com_z_excursion_m']:.1f} cm), roll {tr['roll_excursion_deg']:.1f} deg,"
+                f" pitch {tr['pitch_excursion_deg']:.1f} deg"
+            )
+    axes[0].text(0.01, 0.04, "\n".join(text), transform=axes[0].transAxes, fontsize=8, va="bottom")
+    axes[0].set_ylabel("base z [m]")
+    axes[1].set_ylabel("trunk roll [deg]")
+    axes[2].set_ylabel("trunk pitch [deg]")
+    axes[3].set_ylabel("e_LS of the vertical fit [m]")
+    axes[3].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="upper right", ncol=2)
+    axes[3].legend(fontsize=7, loc="upper right", ncol=2)
+    fig.suptitle(f"Terrain estimation on a {100 * height:g} cm pallet under the left feet (Section VI-C/D)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run(out_dir: Path) -> ExperimentResult:
+    """Pallet crossing (plain vs smart) and the diamond into ``out_dir``: ``terrain_estimation.png``."""
+    from quadcrawl.sim.scenario import load_scenario
+
+    out_dir = Path(out_dir)
+    scn = load_scenario(SCENARIO)
+    height = _pallet_height(scn)
+    recs: dict[str, _Run] = {}
+    pallet: dict = {}
+    for est in ESTIMATORS:
+        recs[est], pallet[est] = _crossing(scn, est)
+    diamond, per_est = _diamond(scn, height)
+    numbers: dict = {
+        "pallet_height_m": height,
+        "closed_form_rectangle_m": {"one_foot": height / 2, "lateral_pair": 0.0, "diamond": height},
+        "pallet": pallet,
+        "diamond": diamond,
+    }
+
+    def _phase(est: str, name: str, key: str) -> dict | None:
+        return pallet[est]["phases"][name][key]
+
+    e_one = _phase("vertical", "one_foot_LF", "e_ls")
+    e_pair = _phase("vertical", "lateral_pair", "e_ls")
+    # The diamond's headline is the smart run's: its feet stand exactly at ground / pallet height (in the
+    # plain run the tilted plane shifts the footholds and LF lands on the pallet's edge); both are listed.
+    e_dia = per_est["smart"]["e_ls_m"]
+    numbers["e_ls_m"] = {
+        "one_foot": e_one["e_ls_first_m"] if e_one else None,
+        "one_foot_mean": e_one["e_ls_mean_m"] if e_one else None,
+        "lateral_pair": e_pair["e_ls_first_m"] if e_pair else None,
+        "diamond": e_dia,
+    }
+    exc = {est: _phase(est, "one_foot_LF", "trunk") or {} for est in ESTIMATORS}
+    keys = (
+        "steady_com_z_excursion_m",
+        "steady_base_z_excursion_m",
+        "steady_com_z_std_m",
+        "com_z_excursion_m",
+        "base_z_excursion_m",
+        "roll_excursion_deg",
+        "pitch_excursion_deg",
+    )
+    numbers["one_foot_trunk"] = {est: {k: exc[est].get(k) for k in keys} for est in ESTIMATORS}
+    ok_runs = all(not pallet[est]["fell"] and pallet[est]["goal_reached"] for est in ESTIMATORS)
+    z_plain, z_smart = (exc[e].get("steady_com_z_excursion_m") for e in ESTIMATORS)
+    passed = bool(ok_runs and z_plain is not None and z_smart is not None and z_smart < z_plain)
+
+    png = out_dir / "terrain_estimation.png"
+    _plot(recs, numbers, height, png)
+
+    def _cm(x: float | None) -> str:
+        return "n/a" if x is None else f"{100 * x:.1f} cm"
+
+    def _m(x: float | None) -> str:
+        return "n/a" if x is None else f"{x:.3f} m"
+
+    ne = numbers["e_ls_m"]
+    tp, ts = numbers["one_foot_trunk"]["vertical"], numbers["one_foot_trunk"]["smart"]
+    summary = (
+        f"{100 * height:g} cm pallet: e_LS of the vertical fit {_m(ne['one_foot'])} with one foot on it "
+        f"(paper 0.02; rectangle closed form h/2 = {height / 2:g}), {_m(ne['lateral_pair'])} with the lateral "
+        f"pair, {_m(ne['diamond'])} in the diamond (paper 0.031; rectangle h = {height:g}). One foot on: CoM "
+        f"up-and-down {_cm(z_plain)} plain fit vs {_cm(z_smart)} smart (after the common step-on rise; whole "
+        f"phase {_cm(tp['com_z_excursion_m'])} vs {_cm(ts['com_z_excursion_m'])}), trunk roll excursion "
+        f"{tp['roll_excursion_deg']:.1f} vs {ts['roll_excursion_deg']:.1f} deg, pitch "
+        f"{tp['pitch_excursion_deg']:.1f} vs {ts['pitch_excursion_deg']:.1f} deg; both runs "
+        f"{'reached the goal without falling' if ok_runs else 'did NOT both reach the goal without falling'}."
+    )
+    paper = {
+        "section": "VI-C, VI-D (Fig. 14)",
+        "e_ls_one_foot_m": PAPER_E_LS_ONE_FOOT_M,
+        "e_ls_diamond_m": PAPER_E_LS_DIAMOND_M,
+        "threshold_m": PAPER_THRESHOLD_M,
+        "pallet_height": "not given in the paper (on a rectangular stance, e_LS = 0.02 would mean h = 4 cm)",
+        "claim": "the smart terrain estimator removes the up/down motion while one foot is on the pallet; "
+        "with the lateral pair on it e_LS is small and an inclined plane is estimated; in the diamond the "
+        "terms of the raised feet cancel and the previous plane is kept",
+    }
+    return ExperimentResult("terrain-estimation", numbers, paper, [str(png)], passed, summary)
+
+
+EXPERIMENT = Experiment(
+    name="terrain-estimation",
+    description="Section VI-C/D: pallet under one foot, the lateral pair and the diamond; plain vs smart fit",
+    run=run,
+)

@@ -1,0 +1,1 @@
+"""Reactive behaviours of Section V: step reflex, height reflex, slip detection."""
