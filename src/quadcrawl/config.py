@@ -90,6 +90,11 @@ class ControllerParams:
     height_reflex: bool = True  # lower the trunk when the searching leg nears its workspace limit (V-B)
     height_reflex_margin_m: float = 0.06  # [m] distance to the workspace limit that starts it
     height_reflex_max_m: float = 0.12  # [m] largest lowering
+    slip_detection: bool = True  # stance-foot slip detection and friction estimation (V-A)
+    slip_speed_mps: float = 0.25  # [m/s] a loaded stance foot faster than this is slipping
+    slip_ticks: int = 5  # trunk ticks of that speed that make a slip (a landing foot bounces for ~10 ms)
+    slip_mu_factor: float = 0.8  # the estimated friction is scaled by this before the trunk controller uses it
+    slip_follow_m: float = 0.03  # [m] largest stance-foot error the impedance keeps (the reference follows)
     stepping: SteppingParams = HYQ_STEPPING  # heuristic stepping (eqs. 5-12); its fields are set flat
 
     def __post_init__(self) -> None:

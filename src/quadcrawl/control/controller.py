@@ -165,7 +165,9 @@ class Controller:
             self._started = True
         plan = self.planner.update(s.t, st)
         wrench = self.trunk.desired_wrench(plan.trunk, st.com, st.com_vel, st.R_WB, st.omega)
-        grf, status = self.trunk.distribute(wrench, st.feet_pos - st.com, plan.stance, plan.normals, plan.load_scale)
+        grf, status = self.trunk.distribute(
+            wrench, st.feet_pos - st.com, plan.stance, plan.normals, plan.load_scale, plan.mu
+        )
         g = st.gravity_joints if self.params.leg_gravity_compensation else np.zeros(12)
         self.tau_ff = self.trunk.feedforward_torques(st.J, grf, g)
         self._joint_references(st, plan)

@@ -43,6 +43,7 @@ from quadcrawl.planning.stand import PlannerOutput
 from quadcrawl.planning.state_machine import CrawlStateMachine, Phase, Transition
 from quadcrawl.planning.stepping import StepPlan, default_step, default_step_about_hip, phase_durations
 from quadcrawl.planning.swing import SwingTrajectory
+from quadcrawl.reflexes.slip import estimate_friction, slipping
 from quadcrawl.reflexes.step_reflex import StepReflexTrajectory, frontal_impact
 
 __all__ = ["CrawlPlanner"]
@@ -73,7 +74,9 @@ class CrawlPlanner:
         self._out: PlannerOutput | None = None
         self.contact_ticks = 0
         self.reschedules = 0  # active phases rescheduled after a set-point change (Section IV-D)
-        self.reflexes = {"step": 0, "height": 0}  # reflex activations (Section V)
+        self.reflexes = {"step": 0, "height": 0, "slip": 0}  # reflex activations (Section V)
+        self.mu = np.full(4, params.friction_mu)  # friction per foot passed to the trunk controller
+        self.slip_ticks = np.zeros(4, dtype=int)
         self.reflex_pending = [False] * 4  # step reflexes missed in swing-down, done at the leg's next swing
         self.in_reflex = False
         self.height_offset = 0.0  # [m] trunk lowering of the height reflex (Section V-B)
@@ -101,7 +104,9 @@ class CrawlPlanner:
         self.touchdowns = 0
         self.transitions = []
         self._started = False
-        self.reflexes = {"step": 0, "height": 0}
+        self.reflexes = {"step": 0, "height": 0, "slip": 0}
+        self.mu = np.full(4, self.p.friction_mu)
+        self.slip_ticks = np.zeros(4, dtype=int)
         self.reflex_pending = [False] * 4
         self.in_reflex = False
         self.height_offset = 0.0
@@ -229,7 +234,30 @@ class CrawlPlanner:
                 log.debug("height reflex for leg %d at t=%.2f", leg, t)
             self.height_offset = max(self.height_offset - self.p.search_speed_mps * dt, -self.p.height_reflex_max_m)
 
+    def _check_slip(self, t: float, st) -> None:
+        """Section V-A on every loaded stance foot."""
+        loaded = np.ones(4, dtype=bool)
+        if self.sm.phase in (Phase.SWING, Phase.UNLOAD, Phase.LOAD):
+            loaded[self.sm.swing_leg] = False
+        for leg in np.flatnonzero(loaded):
+            if slipping(st.feet_vel[leg], self.p.slip_speed_mps):
+                self.slip_ticks[leg] += 1
+                if self.slip_ticks[leg] == self.p.slip_ticks:
+                    self.reflexes["slip"] += 1
+                    mu = estimate_friction(st.grf[leg], self.plane.normal, 0.1, self.p.friction_mu)
+                    self.mu[leg] = min(self.mu[leg], self.p.slip_mu_factor * mu)
+                    log.debug("slip of leg %d at t=%.2f: mu -> %.2f", leg, t, self.mu[leg])
+            else:
+                self.slip_ticks[leg] = 0
+            # The impedance bounds the error: a foot that has slid away is followed by its reference.
+            err = st.feet_pos[leg] - self.feet_ref[leg]
+            dist = float(np.linalg.norm(err))
+            if dist > self.p.slip_follow_m:
+                self.feet_ref[leg] = st.feet_pos[leg] - err * (self.p.slip_follow_m / dist)
+
     def _touchdown(self, t: float, st, leg: int) -> None:
+        self.mu[leg] = self.p.friction_mu  # a new contact: the default friction again
+        self.slip_ticks[leg] = 0
         self.feet_ref[leg] = st.feet_pos[leg]
         self.touchdowns += 1
         self.swing = None
@@ -269,6 +297,8 @@ class CrawlPlanner:
                 self.step_plan = self._plan_steps(cmd)
             self.last_cmd = cmd
         sm = self.sm
+        if self.p.slip_detection and sm.phase is not Phase.IDLE:
+            self._check_slip(t, st)
         touchdown = False
         if sm.phase is Phase.SWING and self.swing is not None:
             leg = sm.swing_leg
@@ -326,7 +356,13 @@ class CrawlPlanner:
             load[leg] = sm.load_fraction(t)
         normals = np.tile(self.plane.normal, (4, 1))
         return PlannerOutput(
-            trunk=trunk, feet_pos=feet, feet_vel=feet_vel, stance=stance, load_scale=load, normals=normals
+            trunk=trunk,
+            feet_pos=feet,
+            feet_vel=feet_vel,
+            stance=stance,
+            load_scale=load,
+            normals=normals,
+            mu=self.mu.copy(),
         )
 
     @property

@@ -18,7 +18,8 @@ class PlannerOutput:
 
     trunk: the trunk reference; feet_pos (4, 3) [m] and feet_vel (4, 3) [m/s] desired feet in the world;
     stance (4,) bool, legs in the trunk controller's contact set; load_scale (4,) in [0, 1] (load/unload
-    ramps); normals (4, 3) unit terrain normals under the feet.
+    ramps); normals (4, 3) unit terrain normals under the feet; mu (4,) friction coefficients the trunk
+    controller should assume per foot (None: its configured default).
     """
 
     trunk: TrunkReference
@@ -27,6 +28,7 @@ class PlannerOutput:
     stance: np.ndarray
     load_scale: np.ndarray
     normals: np.ndarray
+    mu: np.ndarray | None = None
 
 
 class StandPlanner:
