@@ -94,6 +94,8 @@ class ControllerParams:
     slip_speed_mps: float = 0.25  # [m/s] a loaded stance foot faster than this is slipping
     slip_ticks: int = 5  # trunk ticks of that speed that make a slip (a landing foot bounces for ~10 ms)
     slip_mu_factor: float = 0.8  # the estimated friction is scaled by this before the trunk controller uses it
+    restep_lost_feet: bool = False  # experimental: a stance foot that slid off is placed again first
+    foot_lost_m: float = 0.06  # [m] slide from the touchdown point that makes a foot lost
     slip_follow_m: float = 0.03  # [m] largest stance-foot error the impedance keeps (the reference follows)
     stepping: SteppingParams = HYQ_STEPPING  # heuristic stepping (eqs. 5-12); its fields are set flat
 

@@ -49,9 +49,7 @@ class Experiment:
 from quadcrawl.experiments import rescheduling as _rescheduling  # noqa: E402
 from quadcrawl.experiments import terrain_estimation as _terrain_estimation  # noqa: E402
 
-EXPERIMENTS: dict[str, Experiment] = {
-    e.name: e for e in (_rescheduling.EXPERIMENT, _terrain_estimation.EXPERIMENT)
-}
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_rescheduling.EXPERIMENT, _terrain_estimation.EXPERIMENT)}
 
 
 def get_experiment(name: str) -> Experiment:

@@ -76,6 +76,8 @@ class CrawlPlanner:
         self.reschedules = 0  # active phases rescheduled after a set-point change (Section IV-D)
         self.reflexes = {"step": 0, "height": 0, "slip": 0}  # reflex activations (Section V)
         self.mu = np.full(4, params.friction_mu)  # friction per foot passed to the trunk controller
+        self.touchdown_pos = np.zeros((4, 3))  # where each stance foot touched down (world) [m]
+        self.lost_leg: int | None = None
         self.slip_ticks = np.zeros(4, dtype=int)
         self.reflex_pending = [False] * 4  # step reflexes missed in swing-down, done at the leg's next swing
         self.in_reflex = False
@@ -86,6 +88,8 @@ class CrawlPlanner:
     def reset(self, com_pos: np.ndarray, yaw: float, feet_pos: np.ndarray) -> None:
         """Start standing still at the given CoM (3,) [m], yaw [rad] and feet (4, 3) [m] (world)."""
         self.feet_ref = np.array(feet_pos, dtype=float)
+        self.touchdown_pos = self.feet_ref.copy()
+        self.lost_leg = None
         self.plane = self.fit(self.feet_ref)
         if self.smart is not None:
             self.smart.reset(self.plane.normal)
@@ -249,6 +253,14 @@ class CrawlPlanner:
                     log.debug("slip of leg %d at t=%.2f: mu -> %.2f", leg, t, self.mu[leg])
             else:
                 self.slip_ticks[leg] = 0
+            # A foot that slid far from where it touched down (off an edge, a stone rolling away) is lost: it is
+            # placed again before anything else (gait-sequence rescheduling, ours; cf. Section VII-B).
+            if (
+                self.p.restep_lost_feet
+                and np.linalg.norm(st.feet_pos[leg] - self.touchdown_pos[leg]) > self.p.foot_lost_m
+            ):
+                if self.lost_leg is None and self.sm.phase in (Phase.MOVE_BODY, Phase.UNLOAD):
+                    self.lost_leg = int(leg)
             # The impedance bounds the error: a foot that has slid away is followed by its reference.
             err = st.feet_pos[leg] - self.feet_ref[leg]
             dist = float(np.linalg.norm(err))
@@ -256,6 +268,7 @@ class CrawlPlanner:
                 self.feet_ref[leg] = st.feet_pos[leg] - err * (self.p.slip_follow_m / dist)
 
     def _touchdown(self, t: float, st, leg: int) -> None:
+        self.touchdown_pos[leg] = st.feet_pos[leg]
         self.mu[leg] = self.p.friction_mu  # a new contact: the default friction again
         self.slip_ticks[leg] = 0
         self.feet_ref[leg] = st.feet_pos[leg]
@@ -299,6 +312,15 @@ class CrawlPlanner:
         sm = self.sm
         if self.p.slip_detection and sm.phase is not Phase.IDLE:
             self._check_slip(t, st)
+        if self.lost_leg is not None:
+            leg, self.lost_leg = self.lost_leg, None
+            self.reflexes["restep"] = self.reflexes.get("restep", 0) + 1
+            log.debug("leg %d lost its foothold at t=%.2f: it steps again", leg, t)
+            tr = sm.restep(t, leg)
+            self.transitions.append(tr)
+            self._start_body_motion(t, st)
+            self.touchdown_pos[leg] = st.feet_pos[leg]
+            return self._output(t)
         touchdown = False
         if sm.phase is Phase.SWING and self.swing is not None:
             leg = sm.swing_leg

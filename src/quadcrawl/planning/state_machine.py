@@ -94,6 +94,12 @@ class CrawlStateMachine:
                 return [self._go(t, to, self.swing_leg)]
         return []
 
+    def restep(self, t: float, leg: int) -> Transition:
+        """Gait-sequence rescheduling: make ``leg`` the next swing leg now and restart the body motion (a stance
+        foot was lost and must be placed again); the sequence continues after it."""
+        self.index = self.sequence.index(leg)
+        return self._go(t, Phase.MOVE_BODY, leg)
+
     def load_fraction(self, t: float) -> float:
         """Linear ramp (0 -> 1) of the current UNLOAD or LOAD phase; 1 in other phases."""
         if self.phase in (Phase.UNLOAD, Phase.LOAD) and self.t_load_unload > 0:
