@@ -282,8 +282,13 @@ STAIRS = {"type": "stairs", "x": 0.0, "rise": 0.1, "tread": 0.4, "count": 3}
             r"terrain\[1\].x: course elements must have non-decreasing x",
         ),
         (
-            minimal(terrain=[{**STONES, "x": 0.0}, {**STONES, "x": 0.5}]),
-            r"terrain\[1\].x: overlaps terrain\[0\] \(stones\), which ends at x = 1",
+            minimal(
+                terrain=[
+                    {"type": "ramp", "x": 0.0, "length": 1.0, "angle_deg": 5.0},
+                    {"type": "ramp", "x": 0.5, "length": 1.0, "angle_deg": 5.0},
+                ]
+            ),
+            r"terrain\[1\].x: overlaps terrain\[0\] \(ramp\), which ends at x = 1",
         ),
         (
             minimal(terrain=[{**STAIRS, "turn_deg": 90}, {"type": "step", "x": 5.0, "height": 0.1}]),
@@ -413,3 +418,19 @@ def test_parse_does_not_mutate_its_input() -> None:
     snapshot = copy.deepcopy(data)
     parse_scenario(data, "x")
     assert data == snapshot
+
+
+def test_stones_and_bricks_may_lie_over_other_course_elements() -> None:
+    """Stones and bricks lie on the course ground (e.g. bricks on a descending ramp, Fig. 2): no overlap error."""
+    scn = parse_scenario(
+        minimal(
+            terrain=[
+                {"type": "ramp", "x": 1.0, "length": 2.0, "angle_deg": -10.0},
+                {**STONES, "x": 1.2},
+                {"type": "bricks", "x": 1.5, "length": 1.0, "width": 1.0, "count": 5},
+                {"type": "step", "x": 3.0, "height": 0.05},
+            ]
+        ),
+        "t",
+    )
+    assert len(scn.terrain) == 4

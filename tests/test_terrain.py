@@ -263,3 +263,24 @@ def test_terrain_zoo_builds_and_its_stones_start_at_rest() -> None:
         mujoco.mj_step(model, data)
     assert np.all(np.isfinite(data.qvel)) and np.abs(data.qvel).max() < 0.5
     assert not any(data.warning.number)
+
+
+def test_bricks_on_a_ramp_lie_flat_on_the_slope() -> None:
+    """Bricks over a 10 deg ramp (Fig. 2's descending ramp) are tilted with it and rest on it, not in it."""
+    angle = math.radians(10.0)
+    model, data, info = build(
+        [
+            {"type": "ramp", "x": 0.0, "length": 3.0, "width": 2.0, "angle_deg": 10.0},
+            {"type": "bricks", "x": 0.5, "length": 2.0, "width": 0.8, "count": 6, "movable": False},
+        ]
+    )
+    bricks = [i for i in range(model.ngeom) if model.geom(i).name.startswith("terrain/brick")]
+    assert len(bricks) == 6
+    for g in bricks:
+        R = data.geom_xmat[g].reshape(3, 3)
+        normal = np.array([-math.sin(angle), 0.0, math.cos(angle)])  # the ramp's upward normal
+        assert abs(abs(R[:, 2] @ normal) - 1.0) < 1e-9  # the brick's z axis is the slope normal
+        x, _, z = data.geom_xpos[g]
+        half_z = model.geom_size[g][2]
+        # the brick's centre is half its height above the slope, measured along the normal
+        assert (z - float(info.profile.height_at(x))) * math.cos(angle) == pytest.approx(half_z, abs=1e-9)

@@ -90,9 +90,10 @@ class ControllerParams:
     height_reflex: bool = True  # lower the trunk when the searching leg nears its workspace limit (V-B)
     height_reflex_margin_m: float = 0.06  # [m] distance to the workspace limit that starts it
     height_reflex_max_m: float = 0.12  # [m] largest lowering
-    slip_detection: bool = True  # stance-foot slip detection and friction estimation (V-A)
+    slip_detection: bool = False  # stance-foot slip detection and friction estimation (V-A); off: see README
     slip_speed_mps: float = 0.25  # [m/s] a loaded stance foot faster than this is slipping
     slip_ticks: int = 5  # trunk ticks of that speed that make a slip (a landing foot bounces for ~10 ms)
+    slip_mu_min: float = 0.5  # smallest friction the estimate may set (the plane normal is not the local one)
     slip_mu_factor: float = 0.8  # the estimated friction is scaled by this before the trunk controller uses it
     restep_lost_feet: bool = False  # experimental: a stance foot that slid off is placed again first
     foot_lost_m: float = 0.06  # [m] slide from the touchdown point that makes a foot lost

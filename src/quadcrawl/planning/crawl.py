@@ -248,8 +248,8 @@ class CrawlPlanner:
                 self.slip_ticks[leg] += 1
                 if self.slip_ticks[leg] == self.p.slip_ticks:
                     self.reflexes["slip"] += 1
-                    mu = estimate_friction(st.grf[leg], self.plane.normal, 0.1, self.p.friction_mu)
-                    self.mu[leg] = min(self.mu[leg], self.p.slip_mu_factor * mu)
+                    mu = estimate_friction(st.grf[leg], self.plane.normal, self.p.slip_mu_min, self.p.friction_mu)
+                    self.mu[leg] = max(min(self.mu[leg], self.p.slip_mu_factor * mu), self.p.slip_mu_min)
                     log.debug("slip of leg %d at t=%.2f: mu -> %.2f", leg, t, self.mu[leg])
             else:
                 self.slip_ticks[leg] = 0

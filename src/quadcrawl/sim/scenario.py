@@ -631,8 +631,8 @@ def _parse_list(
 def _check_course(source: str, terrain: tuple[TerrainElement, ...]) -> None:
     previous: tuple[int, CourseElement] | None = None
     for i, element in enumerate(terrain):
-        if isinstance(element, Box):
-            continue
+        if isinstance(element, Box | Stones | Bricks):
+            continue  # boxes stand where they are put; stones and bricks lie on the course, over any element
         if previous is not None:
             j, prev = previous
             where = f"scenario {source!r}: terrain[{i}].x"

@@ -307,6 +307,21 @@ def _place(
     return x, y
 
 
+def _slope_at(profile: GroundProfile, x: float) -> float:
+    """Inclination [rad] of the course ground at x: 0 on flat ground and at a step's discontinuity."""
+    eps = 1e-3  # [m]
+    dh = float(profile.height_at(x + eps)) - float(profile.height_at(x - eps))
+    if abs(dh) > 2 * eps * math.tan(math.radians(60.0)):  # steeper than any ramp: a step edge
+        return 0.0
+    return math.atan(dh / (2 * eps))
+
+
+def _slope_yaw_quat(yaw: float, pitch: float) -> list[float]:
+    """Quaternion (w, x, y, z) of Ry(pitch) Rz(yaw): yawed about the slope's normal, then tilted with it."""
+    cy, sy, cp, sp = math.cos(yaw / 2), math.sin(yaw / 2), math.cos(pitch / 2), math.sin(pitch / 2)
+    return [cp * cy, sp * sy, cy * sp, cp * sy]
+
+
 def _add_stones(
     b: _Builder, stones: Stones, profile: GroundProfile, rng: np.random.Generator, movable: list[str]
 ) -> None:
@@ -314,7 +329,8 @@ def _add_stones(
     for _ in range(stones.count):
         radius = float(rng.uniform(stones.diameter[0], stones.diameter[1])) / 2.0
         x, y = _place(rng, stones.x, stones.length, stones.width, radius, placed)
-        pos = [x, y, float(profile.height_at(x)) + radius]
+        slope = _slope_at(profile, x)  # on a ramp the sphere touches the slope, not the vertical below
+        pos = [x, y, float(profile.height_at(x)) + radius / math.cos(slope)]
         name = b.name("stone")
         if stones.movable:
             body = b.world.add_body(name=name, pos=pos)
@@ -336,16 +352,18 @@ def _add_bricks(
     for _ in range(bricks.count):
         yaw = float(rng.uniform(0.0, math.pi))
         x, y = _place(rng, bricks.x, bricks.length, bricks.width, radius, placed)
-        pos = [x, y, float(profile.height_at(x)) + half[2]]
+        slope = _slope_at(profile, x)  # a brick on a ramp lies flat on the slope
+        pos = [x, y, float(profile.height_at(x)) + half[2] / math.cos(slope)]
+        quat = _slope_yaw_quat(yaw, -slope)  # Ry(-slope) lifts +x by the slope, as for the ramp
         name = b.name("brick")
         if bricks.movable:
-            body = b.world.add_body(name=name, pos=pos, quat=_yaw_quat(yaw))
+            body = b.world.add_body(name=name, pos=pos, quat=quat)
             body.add_freejoint(name=f"{name}/free")
             geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=half)
             geom.density = BRICK_DENSITY
             movable.append(name)
         else:
-            geom = b.world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=half, pos=pos, quat=_yaw_quat(yaw))
+            geom = b.world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=half, pos=pos, quat=quat)
         b.style(geom, bricks.friction, _RGBA_BRICK)
 
 
