@@ -164,3 +164,37 @@ def test_backward() -> None:
     m = run("stand", 30.0, ("command.vx=-0.05",)).metrics  # stand: the flat ground without a goal
     assert_healthy(m)
     assert m["final_pose"]["x"] <= -1.0
+
+
+def test_flat_ground_triggers_no_reflex(flat20: RunResult) -> None:
+    """On flat ground nothing hits the swing foot and no search nears the workspace limit: a reflex count
+    above zero would be a false positive of the detectors."""
+    assert flat20.metrics["reflexes"]["step"] == 0
+    assert flat20.metrics["reflexes"]["height"] == 0
+
+
+@pytest.mark.slow
+def test_step_down_uses_the_height_reflex() -> None:
+    m = run("step").metrics
+    assert m["success"] is True
+    assert m["reflexes"]["height"] >= 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_template_course_blind(seed: int) -> None:
+    m = run_seed("template", seed)
+    assert m["success"] is True, m["warnings"]
+
+
+@pytest.mark.slow
+def test_stones_field_blind() -> None:
+    m = run("stones").metrics
+    assert m["success"] is True, m["warnings"]
+
+
+def run_seed(name: str, seed: int) -> dict:
+    from quadcrawl.sim.runner import RunOptions, run_scenario
+    from quadcrawl.sim.scenario import apply_overrides, load_scenario
+
+    return run_scenario(apply_overrides(load_scenario(name), seed=seed), RunOptions(write_log=False)).metrics
