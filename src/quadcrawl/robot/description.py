@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from quadcrawl.errors import ConfigError
+from quadcrawl.mathx.rotations import rpy_to_matrix_zyx
 
 __all__ = [
     "LEGS",
@@ -42,15 +43,7 @@ _DEGENERATE_SPHERE_RADIUS = 0.01  # [m] radius of the solid sphere that replaces
 
 def rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
     """Rotation matrix (3, 3) of URDF fixed-axis roll-pitch-yaw [rad]: R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
+    return rpy_to_matrix_zyx(*rpy)
 
 
 @dataclass(frozen=True)
