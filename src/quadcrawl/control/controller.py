@@ -108,12 +108,10 @@ class Controller:
         pin.computeJointJacobians(m, d, q)
         J = np.empty((4, 3, 3))
         feet_rel = np.empty((4, 3))
-        cols = rb.v_idx.reshape(4, 3)
-        for i, fid in enumerate(rb.foot_frame_ids):
-            fid = int(fid)
-            pin.updateFramePlacement(m, d, fid)
-            feet_rel[i] = d.oMf[fid].translation
-            J[i] = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)[:3, cols[i]]
+        lwa = pin.LOCAL_WORLD_ALIGNED
+        for i, (fid, c0) in enumerate(zip(self.kin._fids, self.kin._c0, strict=True)):
+            feet_rel[i] = pin.updateFramePlacement(m, d, fid).translation
+            J[i] = pin.getFrameJacobian(m, d, fid, lwa)[:3, c0 : c0 + 3]
         g = pin.computeGeneralizedGravity(m, d, q)[rb.v_idx]
         if s.foot_force_in_world is not None:
             grf = np.asarray(s.foot_force_in_world, dtype=float)

@@ -88,6 +88,12 @@ class LegKinematics:
         self.max_iter = max_iter
         self._q = robot.q_pin(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(12))
         self._cols = robot.v_idx.reshape(4, 3)
+        # Plain ints and contiguous column ranges: the per-call Python overhead is most of the cost here.
+        self._fids = [int(f) for f in robot.foot_frame_ids]
+        self._c0 = [int(c[0]) for c in self._cols]
+        if any(list(c) != list(range(c0, c0 + 3)) for c, c0 in zip(self._cols, self._c0, strict=True)):
+            raise ValueError("each leg's joints must be consecutive in Pinocchio's velocity vector")
+        self._feet_buf = np.empty((4, 3))
 
     def _update(self, q_joints: np.ndarray, jacobians: bool) -> None:
         self._q[self.robot.q_idx] = q_joints
@@ -95,17 +101,18 @@ class LegKinematics:
             pin.computeJointJacobians(self.robot.model, self.data, self._q)
         else:
             pin.forwardKinematics(self.robot.model, self.data, self._q)
-        for fid in self.robot.foot_frame_ids:
-            pin.updateFramePlacement(self.robot.model, self.data, int(fid))
+        m, d, buf = self.robot.model, self.data, self._feet_buf
+        for i, fid in enumerate(self._fids):
+            buf[i] = pin.updateFramePlacement(m, d, fid).translation
 
     def _feet(self) -> np.ndarray:
-        return np.array([self.data.oMf[int(f)].translation for f in self.robot.foot_frame_ids])
+        return self._feet_buf.copy()
 
     def _jacobians(self) -> np.ndarray:
         out = np.empty((4, 3, 3))
-        for i, fid in enumerate(self.robot.foot_frame_ids):
-            J = pin.getFrameJacobian(self.robot.model, self.data, int(fid), pin.LOCAL_WORLD_ALIGNED)
-            out[i] = J[:3, self._cols[i]]
+        m, d, lwa = self.robot.model, self.data, pin.LOCAL_WORLD_ALIGNED
+        for i, (fid, c0) in enumerate(zip(self._fids, self._c0, strict=True)):
+            out[i] = pin.getFrameJacobian(m, d, fid, lwa)[:3, c0 : c0 + 3]
         return out
 
     def foot_positions(self, q_joints: np.ndarray) -> np.ndarray:
