@@ -56,7 +56,8 @@ def retraction_angle(r_x: float, r_z: float) -> float:
 class StepReflexTrajectory:
     """The reflex's foot motion from the impact point ``foot_now`` (3,) [m]: back and up by (-r_x, +r_z) in
     the swing frame (the direction alpha_rfx) over 40 % of T_rfx, then a swing over the obstacle to the
-    original ``foot_target`` in the remaining 60 % (and the searching motion after it). Same interface as
+    original ``foot_target`` in the remaining 60 %, staying high until most of it is done (and the searching
+    motion after it). Same interface as
     :class:`~quadcrawl.planning.swing.SwingTrajectory` (``reference``, ``touchdown_allowed``)."""
 
     def __init__(
@@ -74,8 +75,10 @@ class StepReflexTrajectory:
         self.p_up = np.asarray(foot_now, dtype=float) + self.R @ np.array([-max(r_x, 0.0), 0.0, r_z])
         self.t_retract = 0.4 * t_reflex
         self.retract = Quintic.rest_to_rest(np.asarray(foot_now, dtype=float), self.p_up, self.t_retract)
+        # Over the obstacle: the foot keeps its height while most of the step is done (apex late, at 75 %,
+        # where the quintic has covered ~90 % of the way) and only then comes down to the foothold.
         self.forward = SwingTrajectory(
-            self.p_up, foot_target, R_WS, t_reflex - self.t_retract, 0.03, 0.25, search_speed
+            self.p_up, foot_target, R_WS, t_reflex - self.t_retract, 0.03, 0.75, search_speed
         )
         self.p_tg = self.forward.p_tg
         self.duration = t_reflex
