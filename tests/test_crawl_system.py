@@ -198,3 +198,14 @@ def run_seed(name: str, seed: int) -> dict:
     from quadcrawl.sim.scenario import apply_overrides, load_scenario
 
     return run_scenario(apply_overrides(load_scenario(name), seed=seed), RunOptions(write_log=False)).metrics
+
+
+@pytest.mark.slow
+def test_blind_stairs_need_the_step_reflex() -> None:
+    """Section V-C: with the step reflex HyQ climbs 4 steps of 11 cm blind; without it, it gets stuck."""
+    on = run("stairs-blind").metrics
+    assert on["success"] is True, on["warnings"]
+    assert on["reflexes"]["step"] >= 1
+    off = run("stairs-blind", sets=("controller.step_reflex=false",)).metrics
+    assert off["success"] is False
+    assert off["reflexes"]["step"] == 0
