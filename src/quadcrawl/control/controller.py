@@ -87,6 +87,7 @@ class Controller:
         """Forget all state; the next ``step`` re-initialises the planner from the sensors."""
         self.tick = 0
         self.q_des = self.posture.copy()
+        self.ik_residual = 0.0
         self.qd_des = np.zeros(12)
         self.tau_ff = np.zeros(12)
         self.tau_demand = np.zeros(12)
@@ -149,7 +150,7 @@ class Controller:
         feet_in_base = (plan.feet_pos - base_des) @ R_d  # rows: R_d^T (x_f - p_b)
         ik = self.kin.inverse(feet_in_base, self.q_des)
         self.q_des = ik.q
-        self._ik_res = float(ik.residual.max())
+        self.ik_residual = float(ik.residual.max())  # [m] largest foot error of the last IK (diagnostic)
         # Eq. (3): foot velocity relative to the trunk = -(trunk motion) seen at the foot, plus the foot's own.
         base_vel_des = ref.com_vel - cross(ref.omega, com_off_world)
         rel_vel_world = plan.feet_vel - base_vel_des - cross(ref.omega, plan.feet_pos - base_des)
