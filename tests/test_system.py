@@ -24,7 +24,8 @@ METRIC_KEYS = {
     "touchdowns", "reflexes", "final_pose", "max_torque_ratio", "com_tracking_rms_m", "grf_tracking_rms_n",
     "min_stability_margin_m", "warnings",
 }  # fmt: skip
-NULLABLE = {"goal_reached", "time_to_goal_s", "reflexes.step", "reflexes.height"}  # no goal, no reflexes yet
+# no goal; no shin sensors (reflexes.shin is null then)
+NULLABLE = {"goal_reached", "time_to_goal_s", "reflexes.step", "reflexes.height", "reflexes.shin"}
 
 
 def _numbers(d: dict, prefix: str = ""):

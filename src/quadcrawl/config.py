@@ -98,6 +98,8 @@ class ControllerParams:
     restep_lost_feet: bool = False  # experimental: a stance foot that slid off is placed again first
     foot_lost_m: float = 0.06  # [m] slide from the touchdown point that makes a foot lost
     slip_follow_m: float = 0.03  # [m] largest stance-foot error the impedance keeps (the reference follows)
+    shin_contacts: bool = True  # shin contacts (from shin sensors) join the trunk controller's contacts (V-D)
+    shin_f_max_n: float = 400.0  # [N] largest normal force a shin contact may carry
     stepping: SteppingParams = HYQ_STEPPING  # heuristic stepping (eqs. 5-12); its fields are set flat
 
     def __post_init__(self) -> None:

@@ -44,3 +44,4 @@ class Sensors:
     base_linvel_in_base: np.ndarray
     base_angvel_in_base: np.ndarray
     foot_force_in_world: np.ndarray | None = None
+    shin_contact_in_world: np.ndarray | None = None

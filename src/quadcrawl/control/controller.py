@@ -19,8 +19,9 @@ from quadcrawl.config import ControllerParams
 from quadcrawl.control.trunk import TrunkController, TrunkOutput
 from quadcrawl.estimation.contact import contact_flags, estimate_grf
 from quadcrawl.interface import Sensors
-from quadcrawl.mathx.rotations import cross, matrix_to_rpy, quat_xyzw_to_matrix
+from quadcrawl.mathx.rotations import cross, matrix_to_rpy, quat_xyzw_to_matrix, skew
 from quadcrawl.planning.stand import PlannerOutput, StandPlanner
+from quadcrawl.robot.description import LEGS
 from quadcrawl.robot.model import LegKinematics, RobotModel
 
 __all__ = ["Controller", "RobotState"]
@@ -52,6 +53,8 @@ class RobotState:
     q: np.ndarray
     qd: np.ndarray
     feet_vel: np.ndarray
+    shin_points: np.ndarray | None = None  # (4, 3) [m] shin contact points (NaN rows: none); None: no sensors
+    shin_J: np.ndarray | None = None  # (4, 3, 3) Jacobians of those points w.r.t. the leg joints, world frame
 
     @property
     def com_in_base(self) -> np.ndarray:
@@ -80,6 +83,9 @@ class Controller:
         pin.ccrba(robot.model, self.data, q0, np.zeros(robot.nv))
         inertia_com = self.data.Ig.inertia.copy()
         self.trunk = TrunkController(self.params, robot.mass, inertia_com)
+        self._knee_ids = [robot.model.getJointId(robot.desc.leg_joint_names[leg][2]) for leg in LEGS]
+        self.shin_events = 0  # shin contacts that started (Section V-D), for the metrics
+        self._shin_was = np.zeros(4, dtype=bool)
         self.limits = robot.torque_limits
         self.reset()
 
@@ -114,6 +120,17 @@ class Controller:
             feet_rel[i] = pin.updateFramePlacement(m, d, fid).translation
             J[i] = pin.getFrameJacobian(m, d, fid, lwa)[:3, c0 : c0 + 3]
         g = pin.computeGeneralizedGravity(m, d, q)[rb.v_idx]
+        shin_points = shin_J = None
+        if s.shin_contact_in_world is not None:
+            shin_points = np.asarray(s.shin_contact_in_world, dtype=float)
+            shin_J = np.zeros((4, 3, 3))
+            base = np.asarray(s.base_pos_in_world, dtype=float)
+            for i in np.flatnonzero(~np.isnan(shin_points[:, 0])):
+                # v_p = v_o + w x (p - o) for the point p on the lower leg (o: the knee joint, V-D)
+                jid, c0 = self._knee_ids[i], self.kin._c0[i]
+                Jj = pin.getJointJacobian(m, d, jid, pin.LOCAL_WORLD_ALIGNED)[:, c0 : c0 + 3]
+                r = shin_points[i] - base - d.oMi[jid].translation
+                shin_J[i] = Jj[:3] - skew(r) @ Jj[3:]
         if s.foot_force_in_world is not None:
             grf = np.asarray(s.foot_force_in_world, dtype=float)
         else:
@@ -138,6 +155,8 @@ class Controller:
             q=np.asarray(s.joint_pos, dtype=float),
             qd=qd,
             feet_vel=feet_vel,
+            shin_points=shin_points,
+            shin_J=shin_J,
         )
 
     # -- control ------------------------------------------------------------------------------------------
@@ -164,11 +183,31 @@ class Controller:
             self._started = True
         plan = self.planner.update(s.t, st)
         wrench = self.trunk.desired_wrench(plan.trunk, st.com, st.com_vel, st.R_WB, st.omega)
-        grf, status = self.trunk.distribute(
-            wrench, st.feet_pos - st.com, plan.stance, plan.normals, plan.load_scale, plan.mu
-        )
+        shin_legs = np.zeros(0, dtype=int)
+        if st.shin_points is not None and self.params.shin_contacts:
+            touching = ~np.isnan(st.shin_points[:, 0])
+            self.shin_events += int(np.sum(touching & ~self._shin_was))
+            self._shin_was = touching
+            shin_legs = np.flatnonzero(touching)
+        if shin_legs.size:
+            grf, status, f_shin = self.trunk.distribute(
+                wrench,
+                st.feet_pos - st.com,
+                plan.stance,
+                plan.normals,
+                plan.load_scale,
+                plan.mu,
+                shin_rel_com=st.shin_points[shin_legs] - st.com,
+                shin_normals=plan.normals[shin_legs],
+            )
+        else:
+            grf, status = self.trunk.distribute(
+                wrench, st.feet_pos - st.com, plan.stance, plan.normals, plan.load_scale, plan.mu
+            )
         g = st.gravity_joints if self.params.leg_gravity_compensation else np.zeros(12)
         self.tau_ff = self.trunk.feedforward_torques(st.J, grf, g)
+        for k, leg in enumerate(shin_legs):  # tau = -J_shin^T f_shin for the shin contacts (V-D)
+            self.tau_ff[3 * leg : 3 * leg + 3] -= st.shin_J[leg].T @ f_shin[k]
         self._joint_references(st, plan)
         self.state, self.plan = st, plan
         self.trunk_out = TrunkOutput(wrench_des=wrench, grf=grf, tau_ff=self.tau_ff, qp_status=status)

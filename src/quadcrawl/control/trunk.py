@@ -93,12 +93,19 @@ class TrunkController:
         normals: np.ndarray,
         load_scale: np.ndarray,
         mu: np.ndarray | float | None = None,
-    ) -> tuple[np.ndarray, str]:
+        shin_rel_com: np.ndarray | None = None,
+        shin_normals: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, str] | tuple[np.ndarray, str, np.ndarray]:
         """GRFs (4, 3) [N] for the legs flagged in ``stance`` (4,) bool; ``load_scale`` (4,) in [0, 1] scales
-        each leg's largest normal force (load/unload ramps); normals (4, 3) unit terrain normals per foot."""
+        each leg's largest normal force (load/unload ramps); normals (4, 3) unit terrain normals per foot.
+
+        Section V-D: extra contact points on the shins (``shin_rel_com`` (k, 3) [m], ``shin_normals`` (k, 3))
+        join the contact set and share the wrench; then the return value also holds their forces (k, 3).
+        """
         grf = np.zeros((4, 3))
         idx = np.flatnonzero(stance)
-        if idx.size == 0:
+        k_shin = 0 if shin_rel_com is None else len(shin_rel_com)
+        if idx.size == 0 and k_shin == 0:
             return grf, "no_contacts"
         p = self.params
         scale = np.clip(load_scale[idx], 0.0, 1.0)
@@ -106,17 +113,17 @@ class TrunkController:
         f_max[f_max < 1.0] = 0.0  # a leg with less than 1 N allowed is unloaded (out of the QP)
         f_min = np.minimum(p.f_min_n, 0.5 * f_max)  # never f_min == f_max: a degenerate equality
         mu_v = np.full(idx.size, p.friction_mu) if mu is None else np.broadcast_to(mu, (4,))[idx]
-        sol = self.qp.solve(
-            wrench_des,
-            feet_rel_com[idx],
-            normals[idx],
-            mu_v,
-            f_min,
-            f_max,
-            self.weights,
-            p.qp_alpha,
-        )
-        grf[idx] = sol.forces
+        points, nrm = feet_rel_com[idx], normals[idx]
+        if k_shin:
+            points = np.vstack([points, shin_rel_com])
+            nrm = np.vstack([nrm, shin_normals])
+            mu_v = np.concatenate([mu_v, np.full(k_shin, p.friction_mu)])
+            f_min = np.concatenate([f_min, np.zeros(k_shin)])  # a shin may carry nothing
+            f_max = np.concatenate([f_max, np.full(k_shin, p.shin_f_max_n)])
+        sol = self.qp.solve(wrench_des, points, nrm, mu_v, f_min, f_max, self.weights, p.qp_alpha)
+        grf[idx] = sol.forces[: idx.size]
+        if shin_rel_com is not None:
+            return grf, sol.status, np.array(sol.forces[idx.size :])
         return grf, sol.status
 
     @staticmethod

@@ -90,6 +90,7 @@ class MjRobotIO:
         self.foot_geom = np.array([model.geom(names.foot_geoms[leg]).id for leg in LEGS])
         self.foot_site = np.array([model.site(names.foot_sites[leg]).id for leg in LEGS])
         self.trunk_geoms = np.array([model.geom(g).id for g in names.trunk_geoms])
+        self._geom_to_shin = {int(model.geom(names.shin_geoms[leg]).id): i for i, leg in enumerate(LEGS)}
         self._geom_to_foot = {int(g): i for i, g in enumerate(self.foot_geom)}
         self._force6 = np.zeros(6)
 
@@ -131,6 +132,22 @@ class MjRobotIO:
                 out[i2] += f_world
             if i1 is not None:
                 out[i1] -= f_world
+        return out
+
+    def shin_contacts(self, data: mujoco.MjData) -> np.ndarray:
+        """Mean contact point (4, 3) [m] of each shin geom (what a shin bumper reports), NaN rows if none."""
+        acc = np.zeros((4, 3))
+        count = np.zeros(4)
+        for k in range(data.ncon):
+            c = data.contact[k]
+            for g in (int(c.geom1), int(c.geom2)):
+                i = self._geom_to_shin.get(g)
+                if i is not None:
+                    acc[i] += c.pos
+                    count[i] += 1
+        out = np.full((4, 3), np.nan)
+        hit = count > 0
+        out[hit] = acc[hit] / count[hit, None]
         return out
 
     def truth(self, data: mujoco.MjData, foot_forces: bool = True) -> TruthState:

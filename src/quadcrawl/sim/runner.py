@@ -214,7 +214,10 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
         "physics_step_us": _stats_us(physics_s),
         "touchdowns": int(getattr(ctrl.planner, "touchdowns", 0)),
         "reschedules": int(getattr(ctrl.planner, "reschedules", 0)),
-        "reflexes": dict(getattr(ctrl.planner, "reflexes", {"step": None, "height": None})),
+        "reflexes": {
+            **dict(getattr(ctrl.planner, "reflexes", {"step": None, "height": None})),
+            "shin": ctrl.shin_events if scenario.sensors.shin_contact_sensors else None,
+        },
         "final_pose": {
             "x": round(float(truth.base_pos[0]), 4),
             "y": round(float(truth.base_pos[1]), 4),

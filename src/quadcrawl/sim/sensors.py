@@ -61,8 +61,8 @@ class SensorModel:
     def _g(self, std: float, shape) -> np.ndarray | float:
         return self.rng.normal(0.0, std, shape) if std > 0 else 0.0
 
-    def measure(self, truth: TruthState) -> Sensors:
-        """The readings for one tick."""
+    def measure(self, truth: TruthState, shin_contacts: np.ndarray | None = None) -> Sensors:
+        """The readings for one tick (``shin_contacts`` (4, 3) from the shin bumpers, when the robot has them)."""
         n = self.noise
         quat = truth.base_quat_xyzw
         if n.base_ori_noise_std_rad > 0:
@@ -81,6 +81,7 @@ class SensorModel:
                 base_linvel_in_base=truth.base_linvel_in_base + self._vel_bias,
                 base_angvel_in_base=gyro,
                 foot_force_in_world=truth.foot_force_in_world if n.foot_force_sensors else None,
+                shin_contact_in_world=shin_contacts,
             )
         gyro = truth.base_angvel_in_base + self._gyro_bias + self._g(n.gyro_noise_std_radps, 3)
         return Sensors(
@@ -95,4 +96,5 @@ class SensorModel:
             base_linvel_in_base=truth.base_linvel_in_base + self._vel_bias + self._g(n.base_vel_noise_std_mps, 3),
             base_angvel_in_base=gyro,
             foot_force_in_world=truth.foot_force_in_world if n.foot_force_sensors else None,
+            shin_contact_in_world=shin_contacts,
         )

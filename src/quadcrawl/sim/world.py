@@ -117,7 +117,8 @@ class World:
     def sensors(self) -> Sensors:
         """What the robot's sensors read now."""
         need_feet = bool(self.scenario.sensors.foot_force_sensors)
-        return self.sensor_model.measure(self.io.truth(self.data, foot_forces=need_feet))
+        shins = self.io.shin_contacts(self.data) if self.scenario.sensors.shin_contact_sensors else None
+        return self.sensor_model.measure(self.io.truth(self.data, foot_forces=need_feet), shins)
 
     def step(self, tau: np.ndarray) -> None:
         """Apply joint torques (12,) [Nm] and the disturbances, advance the physics by one tick."""
