@@ -69,13 +69,16 @@ class CrawlPlanner:
         self.smart = SmartTerrainEstimator(params.smart_terrain) if params.terrain_estimator == "smart" else None
         self.fit = affine_fit if params.terrain_estimator == "affine" else vertical_fit
         self.sm = CrawlStateMachine(params.sequence, 1.0, 1.0, self.sp.load_unload_time_s)
+        self._clear()
+
+    def _clear(self) -> None:
+        """Counters and reflex state back to the start (shared by ``__init__`` and ``reset``)."""
         self.touchdowns = 0
         self.transitions: list[Transition] = []  # every transition so far (for logs and tests)
-        self._out: PlannerOutput | None = None
         self.contact_ticks = 0
         self.reschedules = 0  # active phases rescheduled after a set-point change (Section IV-D)
         self.reflexes = {"step": 0, "height": 0, "slip": 0}  # reflex activations (Section V)
-        self.mu = np.full(4, params.friction_mu)  # friction per foot passed to the trunk controller
+        self.mu = np.full(4, self.p.friction_mu)  # friction per foot passed to the trunk controller
         self.touchdown_pos = np.zeros((4, 3))  # where each stance foot touched down (world) [m]
         self.lost_leg: int | None = None
         self.slip_ticks = np.zeros(4, dtype=int)
@@ -87,9 +90,9 @@ class CrawlPlanner:
     # -- set-up -------------------------------------------------------------------------------------------
     def reset(self, com_pos: np.ndarray, yaw: float, feet_pos: np.ndarray) -> None:
         """Start standing still at the given CoM (3,) [m], yaw [rad] and feet (4, 3) [m] (world)."""
+        self._clear()
         self.feet_ref = np.array(feet_pos, dtype=float)
         self.touchdown_pos = self.feet_ref.copy()
-        self.lost_leg = None
         self.plane = self.fit(self.feet_ref)
         if self.smart is not None:
             self.smart.reset(self.plane.normal)
@@ -105,16 +108,6 @@ class CrawlPlanner:
         self.t_last: float | None = None
         self.step_plan = self._plan_steps((0.0, 0.0, 0.0))
         self.sm.reset(0.0, idle=True)
-        self.touchdowns = 0
-        self.transitions = []
-        self._started = False
-        self.reflexes = {"step": 0, "height": 0, "slip": 0}
-        self.mu = np.full(4, self.p.friction_mu)
-        self.slip_ticks = np.zeros(4, dtype=int)
-        self.reflex_pending = [False] * 4
-        self.in_reflex = False
-        self.height_offset = 0.0
-        self.height_reflex_active = False
 
     def _plan_steps(self, cmd: tuple[float, float, float]) -> StepPlan:
         plan = default_step(np.array(cmd[:2]), cmd[2], self.sp)  # eq. (5)
