@@ -102,9 +102,7 @@ def bench_solver(solver: str, instances: list[Instance]) -> dict[str, object]:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; exit code 0, or 1 when a solver returned a non-optimal status."""
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--instances", type=int, default=5000, help="random instances per case")
     parser.add_argument("--seed", type=int, default=0, help="random seed")
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
@@ -136,15 +134,10 @@ def main(argv: list[str] | None = None) -> int:
         meta = {"python": platform.python_version(), "numpy": np.__version__, "machine": platform.machine()}
         print(json.dumps({"meta": meta, "instances": ns.instances, "results": results}, indent=2))
     else:
-        print(
-            f"GRF QP benchmark: {ns.instances} instances per k, mu={MU}, alpha={ALPHA}, S={WEIGHTS.tolist()}"
-        )
+        print(f"GRF QP benchmark: {ns.instances} instances per k, mu={MU}, alpha={ALPHA}, S={WEIGHTS.tolist()}")
         print("times in us per solve; 'solve' = GrfQp.solve (build + wrapper + solver), 'raw' = solver call")
         header = f"{'k':>2} {'normals':<7} {'solver':<10} {'solve med':>9} {'solve p99':>9}"
-        print(
-            header
-            + f" {'raw med':>8} {'raw p99':>8} {'max viol [N]':>12} {'max diff vs qp [N]':>18}  statuses"
-        )
+        print(header + f" {'raw med':>8} {'raw p99':>8} {'max viol [N]':>12} {'max diff vs qp [N]':>18}  statuses")
         for r in results:
             print(
                 f"{r['k']:>2} {r['normals']:<7} {r['solver']:<10} {r['median_us']:>9.1f} {r['p99_us']:>9.1f} "

@@ -203,6 +203,47 @@ def test_only_the_feet_touch_the_ground_when_standing(standing_world) -> None:
     assert world.warnings() == []
 
 
+def test_trunk_contact_sensor_counts_the_trunk_on_the_ground() -> None:
+    """The trunk's contact sensor reads what the contact list says: no contact standing, contacts lying."""
+    ctrl = make_controller(ControllerParams())
+    world = World(load_scenario("stand"), ctrl.posture, robot=ctrl.robot)
+    base_geoms = set(int(g) for g in world.io.trunk_geoms)
+
+    def listed() -> bool:
+        geoms = world.data.contact.geom[: world.data.ncon]
+        return any(int(a) in base_geoms or int(b) in base_geoms for a, b in geoms)
+
+    mujoco.mj_step(world.model, world.data)
+    assert not world.io.trunk_touches(world.data) and not listed()
+    # the trunk dropped onto the floor, legs folded up above it
+    folded = np.tile([0.0, -1.2, 2.4], 4)
+    world.io.set_state(world.data, np.array([0.0, 0.0, 0.05]), np.array([0.0, 0.0, 0.0, 1.0]), folded)
+    mujoco.mj_forward(world.model, world.data)
+    mujoco.mj_step(world.model, world.data)
+    assert listed()
+    assert world.io.trunk_touches(world.data)
+
+
+def test_joint_readings_between_trunk_ticks_give_the_same_run() -> None:
+    """The controller reads only the encoders between trunk ticks: feeding it the full Sensors every tick
+    or the JointReadings where it asks for them gives the same torques; a trunk tick refuses JointReadings."""
+    runs = []
+    for multirate in (False, True):
+        ctrl = make_controller(ControllerParams())
+        world = World(load_scenario("stand"), ctrl.posture, robot=ctrl.robot)
+        taus = []
+        for _ in range(40):
+            full = not multirate or ctrl.needs_full_sensors
+            tau = ctrl.step(world.sensors() if full else world.joint_readings())
+            taus.append(tau)
+            world.step(tau)
+        runs.append(np.array(taus))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert ctrl.needs_full_sensors  # 40 ticks: a multiple of the decimation
+    with pytest.raises(TypeError, match="full Sensors"):
+        ctrl.step(world.joint_readings())
+
+
 # -- sensor model --------------------------------------------------------------------------------------
 def truth_state(rng: np.random.Generator) -> TruthState:
     return TruthState(
@@ -307,3 +348,21 @@ def test_same_seed_same_noise() -> None:
     b = SensorModel(NOISE, np.random.default_rng(9)).measure(truth)
     np.testing.assert_array_equal(a.base_pos_in_world, b.base_pos_in_world)
     np.testing.assert_array_equal(a.joint_pos, b.joint_pos)
+
+
+def test_joint_readings_noise() -> None:
+    """The encoders' readings carry the joint noise of the sensors table (and nothing else)."""
+    rng = np.random.default_rng(3)
+    noise = SensorNoise(joint_pos_noise_std_rad=0.01, joint_vel_noise_std_radps=0.2)
+    model = SensorModel(noise, rng)
+    q, qd = np.zeros(12), np.ones(12)
+    r = [model.measure_joints(0.1, q, qd) for _ in range(2000)]
+    dq = np.array([x.joint_pos for x in r])
+    dv = np.array([x.joint_vel for x in r]) - 1.0
+    assert r[0].t == 0.1
+    assert np.std(dq) == pytest.approx(0.01, rel=0.05)
+    assert np.std(dv) == pytest.approx(0.2, rel=0.05)
+    assert abs(np.mean(dq)) < 1e-3 and abs(np.mean(dv)) < 0.02
+    quiet = SensorModel(SensorNoise(), rng).measure_joints(0.0, q, qd)
+    np.testing.assert_array_equal(quiet.joint_pos, q)
+    np.testing.assert_array_equal(quiet.joint_vel, qd)

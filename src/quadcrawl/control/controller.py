@@ -1,10 +1,10 @@
 """The controller: sensors in, joint torques out (Fig. 3 of the paper, lower layers).
 
-Each 1 kHz tick: joint impedance tau_pd = Kp (q_d - q) + Kd (qd_d - qd) on top of the feed-forward torques
-tau_ff, saturated at the actuators' limits. Every ``decimation`` ticks (250 Hz): state estimation from the
-sensors (Pinocchio), the planner's references, the trunk controller (wrench, GRF QP, tau_ff) and the joint
-references by inverse kinematics of the planned feet seen from the planned trunk pose (eqs. (3)-(4)), so the
-impedance agrees with the trunk controller.
+Each 1 kHz tick, from the joint encoders alone: joint impedance tau_pd = Kp (q_d - q) + Kd (qd_d - qd) on
+top of the feed-forward torques tau_ff, saturated at the actuators' limits. Every ``decimation`` ticks
+(250 Hz), from the full set of sensors: state estimation (Pinocchio), the planner's references, the trunk
+controller (wrench, GRF QP, tau_ff) and the joint references by inverse kinematics of the planned feet seen
+from the planned trunk pose (eqs. (3)-(4)), so the impedance agrees with the trunk controller.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import pinocchio as pin
 from quadcrawl.config import ControllerParams
 from quadcrawl.control.trunk import TrunkController, TrunkOutput
 from quadcrawl.estimation.contact import contact_flags, estimate_grf
-from quadcrawl.interface import Sensors
+from quadcrawl.interface import JointReadings, Sensors
 from quadcrawl.mathx.rotations import cross, matrix_to_rpy, quat_xyzw_to_matrix, skew
 from quadcrawl.planning.stand import PlannerOutput, StandPlanner
 from quadcrawl.robot.description import LEGS
@@ -118,6 +118,7 @@ class Controller:
         """Forget all state; the next ``step`` re-initialises the planner from the sensors."""
         self.tick = 0
         self.q_des = self.posture.copy()
+        self._ik_last: tuple[np.ndarray, np.ndarray] | None = None  # last IK's targets and Jacobian inverses
         self.ik_residual = 0.0
         self.qd_des = np.zeros(12)
         self.tau_ff = np.zeros(12)
@@ -199,9 +200,15 @@ class Controller:
         com_off_world = R_d @ st.com_in_base
         base_des = ref.com_pos - com_off_world
         feet_in_base = (plan.feet_pos - base_des) @ R_d  # rows: R_d^T (x_f - p_b)
-        # warm start: last tick's solution moved on by its joint velocity over one trunk period (the
-        # references are smooth, so Newton usually starts within tolerance and takes no step at all)
-        ik = self.kin.inverse(feet_in_base, self.q_des + self.qd_des * self._trunk_dt)
+        # Warm start: one Newton step from last tick's solution with last tick's Jacobians, towards the new
+        # targets (the references are smooth, so the IK usually starts within tolerance and stops there)
+        if self._ik_last is None:
+            guess = self.q_des
+        else:
+            feet_prev, J_inv_prev = self._ik_last
+            guess = self.q_des + np.matmul(J_inv_prev, (feet_in_base - feet_prev)[..., None]).reshape(12)
+        ik = self.kin.inverse(feet_in_base, guess)
+        self._ik_last = (feet_in_base, ik.jacobians_inv)
         self.q_des = ik.q
         self.ik_residual = float(ik.residual.max())  # [m] largest foot error of the last IK (diagnostic)
         # Eq. (3): foot velocity relative to the trunk = -(trunk motion) seen at the foot, plus the foot's own.
@@ -251,9 +258,19 @@ class Controller:
         self.state, self.plan = st, plan
         self.trunk_out = TrunkOutput(wrench_des=wrench, grf=grf, tau_ff=self.tau_ff, qp_status=status)
 
-    def step(self, s: Sensors) -> np.ndarray:
-        """Joint torques (12,) [Nm], leg order, saturated at the actuator limits, for this tick's sensors."""
+    @property
+    def needs_full_sensors(self) -> bool:
+        """Whether the next :meth:`step` is a trunk tick, which needs the full :class:`Sensors`; on the other
+        ticks the joint impedance reads the encoders alone (:class:`JointReadings` is enough)."""
+        return self.tick % self.params.decimation == 0
+
+    def step(self, s: Sensors | JointReadings) -> np.ndarray:
+        """Joint torques (12,) [Nm], leg order, saturated at the actuator limits, for this tick's readings.
+
+        ``s`` must be the full :class:`Sensors` on trunk ticks (see :attr:`needs_full_sensors`)."""
         if self.tick % self.params.decimation == 0:
+            if not isinstance(s, Sensors):
+                raise TypeError(f"a trunk tick needs the full Sensors, got {type(s).__name__}")
             self._trunk_tick(s)
         self.tick += 1
         p = self.params

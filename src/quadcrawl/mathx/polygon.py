@@ -11,24 +11,29 @@ __all__ = ["convex_hull", "stability_margin"]
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
     """Convex hull (m, 2) of 2D points (n, 2), counter-clockwise, without repeated or collinear points."""
-    pts = sorted({(float(p[0]), float(p[1])) for p in np.asarray(points)[:, :2]})
+    return np.array(_hull([(x, y) for x, y in np.asarray(points, dtype=float)[:, :2].tolist()]))
+
+
+def _cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def _hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Andrew's monotone chain on plain floats (the support polygons have three or four vertices)."""
+    pts = sorted(set(points))
     if len(pts) <= 2:
-        return np.array(pts)
-
-    def cross(o, a, b) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
+        return pts
     lower: list = []
     for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+        while len(lower) >= 2 and _cross(lower[-2], lower[-1], p) <= 0:
             lower.pop()
         lower.append(p)
     upper: list = []
     for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+        while len(upper) >= 2 and _cross(upper[-2], upper[-1], p) <= 0:
             upper.pop()
         upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
+    return lower[:-1] + upper[:-1]
 
 
 def stability_margin(point: np.ndarray, feet: np.ndarray) -> float:
@@ -36,13 +41,13 @@ def stability_margin(point: np.ndarray, feet: np.ndarray) -> float:
     positive inside, negative outside. With fewer than three feet (no area) the result is -(distance to the
     segment or point), never positive."""
     px, py = (float(v) for v in np.asarray(point, dtype=float)[:2])
-    pts = [(float(x), float(y)) for x, y in np.asarray(feet, dtype=float)[:, :2].tolist()]
+    pts = [(x, y) for x, y in np.asarray(feet, dtype=float)[:, :2].tolist()]
     if len(pts) == 3:  # a triangle is its own hull: orient it CCW (the common case of a crawl)
         (ax, ay), (bx, by), (cx, cy) = pts
         area2 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
         if abs(area2) > 1e-12:
             return _margin_convex(px, py, pts if area2 > 0 else pts[::-1])
-    hull = [tuple(h) for h in convex_hull(np.array(pts).reshape(-1, 2)).tolist()]
+    hull = _hull(pts)
     if len(hull) == 0:
         return -np.inf
     if len(hull) == 1:

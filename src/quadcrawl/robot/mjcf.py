@@ -46,8 +46,10 @@ class MjRobotNames:
     trunk_geoms: tuple[str, ...]
     imu_site: str
     foot_force_sensors: dict[str, str]  # contact sensors: net contact force on each foot geom, world frame
+    trunk_contact_sensor: str  # contact sensor: number of contacts on the trunk body's geoms
 
 
+_CONTACT_DATA_FOUND = 1  # contact sensor "data" bit: found (the number of matching contacts)
 _CONTACT_DATA_FORCE = 2  # contact sensor "data" bit: force (MuJoCo's mjtConDataField order: found, force, ...)
 _CONTACT_REDUCE_NETFORCE = 3  # contact sensor "reduce": none, mindist, maxforce, netforce
 
@@ -216,6 +218,10 @@ def add_robot(spec: mujoco.MjSpec, desc: RobotDescription) -> MjRobotNames:
         )
         sensor.intprm[:3] = [_CONTACT_DATA_FORCE, _CONTACT_REDUCE_NETFORCE, 1]
         force_sensors[leg] = sensor.name
+    trunk_sensor = spec.add_sensor(
+        name=f"{base}_contacts", type=mujoco.mjtSensor.mjSENS_CONTACT, objtype=mujoco.mjtObj.mjOBJ_BODY, objname=base
+    )
+    trunk_sensor.intprm[:3] = [_CONTACT_DATA_FOUND, 0, 1]
     return MjRobotNames(
         base_body=base,
         free_joint="root",
@@ -227,4 +233,5 @@ def add_robot(spec: mujoco.MjSpec, desc: RobotDescription) -> MjRobotNames:
         trunk_geoms=tuple(all_geoms[base]),
         imu_site=imu,
         foot_force_sensors=force_sensors,
+        trunk_contact_sensor=trunk_sensor.name,
     )

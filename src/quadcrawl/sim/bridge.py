@@ -107,6 +107,7 @@ class MjRobotIO:
         if adr != list(range(adr[0], adr[0] + 12, 3)):
             raise ValueError("the foot contact-force sensors must be consecutive, in leg order")
         self._foot_sensor = slice(adr[0], adr[0] + 12)
+        self._trunk_sensor = int(model.sensor_adr[model.sensor(names.trunk_contact_sensor).id])
         # Joint vectors as slices where the indices are consecutive (they are for a robot added first):
         # the same values as the index arrays, read without a fancy-indexing copy.
         self._qpos_sel = as_slice(self.qpos_idx)
@@ -211,12 +212,14 @@ class MjRobotIO:
             foot_force_in_world=self.foot_forces(data) if foot_forces else np.zeros((4, 3)),
         )
 
+    def joint_state(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """True joint positions [rad] and velocities [rad/s] (12,) each, leg order (copies)."""
+        return data.qpos[self._qpos_sel].copy(), data.qvel[self._qvel_sel].copy()
+
     def write_torques(self, data: mujoco.MjData, tau: np.ndarray) -> None:
         """Joint torque commands (12,) [Nm] in leg order into the actuators' controls."""
         data.ctrl[self._act_sel] = tau
 
     def trunk_touches(self, data: mujoco.MjData) -> bool:
-        """Whether any trunk geom is in contact with anything."""
-        if data.ncon == 0:
-            return False
-        return bool(self._geom_trunk[data.contact.geom[: data.ncon]].any())
+        """Whether any trunk geom is in contact with anything (the trunk's contact sensor, counted in C)."""
+        return data.sensordata[self._trunk_sensor] > 0.0

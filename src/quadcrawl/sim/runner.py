@@ -90,7 +90,8 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
 
     n_ticks = int(round(scenario.duration_s / SIM_DT))
     dec = params.decimation
-    limits = ctrl.limits
+    inv_limits = 1.0 / ctrl.limits
+    demand = np.empty(12)
     goal_x = scenario.goal.x_m
     start_xy = world.start_pos[:2].copy()
 
@@ -125,12 +126,14 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
     progress_every = max(1, n_ticks // 200)
     k = 0
     for k in range(n_ticks):
-        s = world.sensors()
+        s = world.sensors() if ctrl.needs_full_sensors else world.joint_readings()
         t0 = time.perf_counter()
         tau = ctrl.step(s)
         tick_s.append(time.perf_counter() - t0)
-        ratio = float((np.abs(ctrl.tau_demand) / limits).max())
-        max_ratio = max(max_ratio, ratio)
+        np.abs(ctrl.tau_demand, out=demand)
+        ratio = float((demand * inv_limits).max())
+        if ratio > max_ratio:
+            max_ratio = ratio
         saturated_ticks += ratio > 1.0
         t1 = time.perf_counter()
         world.step(tau)
@@ -142,16 +145,18 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
             dcom = plan.trunk.com_pos - com
             com_err2.append(float(dcom.dot(dcom)))
             stance = plan.stance & (plan.load_scale > 0.999)
-            if stance.any():
-                e = out.grf[stance] - truth.foot_force_in_world[stance]
-                grf_err2.extend((e * e).sum(axis=1).tolist())
-                feet_true = world.data.site_xpos[world.io.foot_site]
-                if stance.sum() >= 3:
+            n_stance = int(stance.sum())
+            if n_stance:
+                e = out.grf - truth.foot_force_in_world
+                grf_err2.extend((e * e).sum(axis=1)[stance].tolist())
+                if n_stance >= 3:
+                    feet_true = world.data.site_xpos[world.io.foot_site]
                     margins.append(stability_margin(com[:2], feet_true[stance, :2]))
             qp_failures += out.qp_status not in ("optimal", "solved")
             R = quat_xyzw_to_matrix(truth.base_quat_xyzw)
             tilt = math.degrees(math.acos(min(max(float(R[2, 2]), -1.0), 1.0)))
-            height = float(truth.base_pos[2] - world.terrain.ground_height_at(float(truth.base_pos[0])))
+            base_x, base_z = truth.base_pos[[0, 2]].tolist()
+            height = base_z - float(world.terrain.ground_height_at(base_x))
             if height < FALL_HEIGHT_M:
                 fell, fall_reason = True, f"trunk {height:.2f} m above the ground at t={world.time:.2f} s"
             elif tilt > FALL_TILT_DEG:
@@ -171,7 +176,7 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
             if fell:
                 log.info("fell: %s", fall_reason)
                 break
-            if goal_x is not None and truth.base_pos[0] >= goal_x:
+            if goal_x is not None and base_x >= goal_x:
                 goal_time = world.time
                 break
         if renderer is not None and world.time >= next_frame_t:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadcrawl.interface import Sensors
+from quadcrawl.interface import JointReadings, Sensors
 from quadcrawl.sim.bridge import TruthState
 
 __all__ = ["SensorModel"]
@@ -97,4 +97,13 @@ class SensorModel:
             base_angvel_in_base=gyro,
             foot_force_in_world=truth.foot_force_in_world if n.foot_force_sensors else None,
             shin_contact_in_world=shin_contacts,
+        )
+
+    def measure_joints(self, t: float, joint_pos: np.ndarray, joint_vel: np.ndarray) -> JointReadings:
+        """The encoders' readings for one tick (true joint positions / velocities (12,) plus their noise)."""
+        n = self.noise
+        return JointReadings(
+            t=t,
+            joint_pos=joint_pos + self._g(n.joint_pos_noise_std_rad, 12),
+            joint_vel=joint_vel + self._g(n.joint_vel_noise_std_radps, 12),
         )

@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 
 from quadcrawl.config import SIM_DT
-from quadcrawl.interface import Sensors
+from quadcrawl.interface import JointReadings, Sensors
 from quadcrawl.mathx.rotations import quat_xyzw_to_matrix
 from quadcrawl.robot.description import load_description
 from quadcrawl.robot.mjcf import add_robot
@@ -124,6 +124,11 @@ class World:
         need_feet = bool(self.scenario.sensors.foot_force_sensors)
         shins = self.io.shin_contacts(self.data) if self.scenario.sensors.shin_contact_sensors else None
         return self.sensor_model.measure(self.io.truth(self.data, foot_forces=need_feet), shins)
+
+    def joint_readings(self) -> JointReadings:
+        """What the joint encoders read now (the joint impedance's input between trunk ticks)."""
+        q, qd = self.io.joint_state(self.data)
+        return self.sensor_model.measure_joints(float(self.data.time), q, qd)
 
     def step(self, tau: np.ndarray) -> None:
         """Apply joint torques (12,) [Nm] and the disturbances, advance the physics by one tick."""
