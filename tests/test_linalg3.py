@@ -1,5 +1,5 @@
-"""3x3 stack inverses against numpy's LAPACK, singular blocks included, and the transposed solve the GRF
-estimate builds on them (estimation.contact.estimate_grf solves J_i^T f_i = g_i - tau_i per leg)."""
+"""3x3 stack inverses against numpy's LAPACK, singular blocks included, and the transposed solve of the GRF
+estimate (estimation.contact.estimate_grf solves J_i^T f_i = g_i - tau_i per leg with solve3_transposed)."""
 
 from __future__ import annotations
 

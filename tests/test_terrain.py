@@ -148,6 +148,34 @@ def test_box_stands_on_the_ground_where_it_is_put_and_is_yawed() -> None:
 STONES = {"type": "stones", "x": 1.0, "length": 1.0, "width": 0.8, "count": 25, "diameter": [0.04, 0.12]}
 
 
+@pytest.mark.parametrize("diameter", [0.04, 0.12])
+def test_a_kicked_stone_rolls_and_comes_to_rest(diameter: float) -> None:
+    """A movable stone set rolling at 0.3 m/s rolls a few centimetres and stops (its rolling friction), then
+    falls asleep; the same sphere without rolling friction (MuJoCo's default contact) is still rolling."""
+    stones = {**STONES, "count": 1, "diameter": [diameter, diameter], "movable": True}
+    travelled, speed, awake = [], [], []
+    for rolling_friction in (True, False):
+        model, data, info = build([stones])
+        model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+        body = model.body(info.movable_body_names[0])
+        if not rolling_friction:
+            model.geom_condim[body.geomadr[0]] = 3
+        r, v0 = diameter / 2, 0.3
+        for _ in range(200):  # settle on the ground
+            mujoco.mj_step(model, data)
+        dof = model.jnt_dofadr[body.jntadr[0]]
+        data.qvel[dof : dof + 6] = [v0, 0.0, 0.0, 0.0, v0 / r, 0.0]  # rolling along +x without slipping
+        x0 = float(data.xpos[body.id][0])
+        for _ in range(6000):
+            mujoco.mj_step(model, data)
+        travelled.append(float(data.xpos[body.id][0]) - x0)
+        speed.append(float(np.linalg.norm(data.qvel[dof : dof + 3])))
+        awake.append(int(data.body_awake[body.id]))
+    assert 0.02 < travelled[0] < 0.4, travelled
+    assert speed[0] < 1e-3 and awake[0] == 0  # at rest and asleep: next to no cost to the physics from now on
+    assert speed[1] > 0.25 and travelled[1] > 3.0 and awake[1] == 1  # a perfect sphere rolls on
+
+
 def _scan_bumps(model: mujoco.MjModel, data: mujoco.MjData, xs: np.ndarray, ys: np.ndarray, ground: float) -> int:
     return sum(ray_down(model, data, float(x), float(y))[0] > ground + 1e-4 for x in xs for y in ys)
 

@@ -152,7 +152,8 @@ class Controller:
             shin_J = np.zeros((4, 3, 3))
             shin_normals = np.full((4, 3), np.nan)
             base = np.asarray(s.base_pos_in_world, dtype=float)
-            for i in np.flatnonzero(~np.isnan(shin_points[:, 0])):
+            touching = [] if np.isnan(shin_points).all() else np.flatnonzero(~np.isnan(shin_points[:, 0])).tolist()
+            for i in touching:
                 # v_p = v_o + w x (p - o) for the point p on the lower leg (o: the knee joint, V-D)
                 jid, c0 = self._knee_ids[i], self.kin._c0[i]
                 Jj = pin.getJointJacobian(m, d, jid, pin.LOCAL_WORLD_ALIGNED)[:, c0 : c0 + 3]

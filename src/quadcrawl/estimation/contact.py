@@ -9,16 +9,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadcrawl.mathx.linalg3 import inv3
+from quadcrawl.mathx.linalg3 import solve3_transposed
 
 __all__ = ["estimate_grf", "contact_flags"]
 
 
 def estimate_grf(J_world: np.ndarray, joint_torque: np.ndarray, gravity_joints: np.ndarray) -> np.ndarray:
     """GRFs on the feet (4, 3) [N], world frame, from J_world (4, 3, 3), torques (12,) and g_j (12,) [Nm]."""
-    # f = J^-T (g - tau) per leg (3x3 blocks inverted on floats: cheaper than LAPACK through numpy)
-    rhs = (np.asarray(gravity_joints) - np.asarray(joint_torque)).reshape(4, 3, 1)
-    return np.matmul(inv3(J_world).transpose(0, 2, 1), rhs)[..., 0]
+    # f = J^-T (g - tau) per leg (3x3 blocks solved on floats: cheaper than LAPACK through numpy)
+    return solve3_transposed(J_world, np.asarray(gravity_joints) - np.asarray(joint_torque))
 
 
 def contact_flags(grf: np.ndarray, normals: np.ndarray, threshold_n: float) -> np.ndarray:

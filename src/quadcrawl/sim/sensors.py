@@ -102,6 +102,8 @@ class SensorModel:
     def measure_joints(self, t: float, joint_pos: np.ndarray, joint_vel: np.ndarray) -> JointReadings:
         """The encoders' readings for one tick (true joint positions / velocities (12,) plus their noise)."""
         n = self.noise
+        if n.joint_pos_noise_std_rad <= 0 and n.joint_vel_noise_std_radps <= 0:
+            return JointReadings(t=t, joint_pos=joint_pos, joint_vel=joint_vel)
         return JointReadings(
             t=t,
             joint_pos=joint_pos + self._g(n.joint_pos_noise_std_rad, 12),

@@ -59,6 +59,14 @@ _BURY_M = 0.05  # course boxes reach this far below the plane, so they never lea
 _PLACEMENT_TRIES = 30  # draws per stone/brick to find a spot that overlaps no earlier one [-]
 _TORSIONAL_FRICTION = 0.005  # MuJoCo's default torsional friction [m]
 _ROLLING_FRICTION = 0.0001  # MuJoCo's default rolling friction [m]
+# [m] rolling friction of a movable stone: the resisting torque per newton of normal force. MuJoCo's spheres are
+# perfectly round, and without it a stone kicked by a foot rolls on for good (seen: 36 of 70 stones still rolling
+# at the end of the `stones` course, up to 0.3 m/s, and the physics step 2.3x dearer for it). Natural stones are
+# not round and come to rest. In MuJoCo's pyramidal cone the resulting deceleration is 0.35-0.7 of a solid
+# sphere's 5/7 g mu_r / r (soft constraints): with 4 mm, a stone set rolling at 0.3 m/s stops after 5 cm
+# (4 cm diameter) to 28 cm (12 cm), tested; a foot still rolls a loaded 12 cm stone with a tangential push of
+# about 2 % of its load.
+STONE_ROLLING_FRICTION = 0.004
 
 _RGBA_COURSE = (0.55, 0.58, 0.62, 1.0)
 _RGBA_RAMP = (0.45, 0.55, 0.65, 1.0)
@@ -346,6 +354,9 @@ def _add_stones(
         else:
             geom = b.world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0.0, 0.0], pos=pos)
         b.style(geom, stones.friction, _RGBA_STONE)
+        if stones.movable:  # torsional and rolling friction in its contacts (MuJoCo's condim 6)
+            geom.condim = 6
+            geom.friction[2] = STONE_ROLLING_FRICTION
 
 
 def _add_bricks(
