@@ -180,6 +180,15 @@ def test_bench_json(capsys) -> None:
     assert figures["sim_time_s"] == pytest.approx(1.0)
 
 
+def test_bench_of_a_scenario_runs_it_whole_by_default(tmp_path, capsys) -> None:
+    scenario = tmp_path / "short.toml"
+    scenario.write_text('name = "short"\nduration_s = 0.5\n')
+    rc, out, _ = run_cli(["bench", "--json", "--scenario", str(scenario)], capsys)
+    assert rc == 0
+    figures = json.loads(out.strip().splitlines()[-1])
+    assert figures["scenario"] == "short" and figures["sim_time_s"] == pytest.approx(0.5)
+
+
 def test_help_explains(capsys) -> None:
     with pytest.raises(SystemExit) as exc:
         main(["run", "--help"])

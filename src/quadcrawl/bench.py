@@ -8,16 +8,21 @@ from typing import Any
 from quadcrawl.sim.runner import RunOptions, run_scenario
 from quadcrawl.sim.scenario import apply_overrides, load_scenario
 
-__all__ = ["BENCH_SCENARIO", "format_bench", "run_bench"]
+__all__ = ["BENCH_DURATION_S", "BENCH_SCENARIO", "format_bench", "run_bench"]
 
 BENCH_SCENARIO = "flat"  # the fixed scenario: the blind crawl at 0.1 m/s on flat ground
 
 
-def run_bench(duration_s: float = 20.0, scenario: str | None = None) -> dict[str, Any]:
-    """Run the bench scenario (or ``scenario``, a built-in name or a TOML path) once and return its
-    figures (times in microseconds)."""
-    name = scenario or BENCH_SCENARIO
-    scn = apply_overrides(load_scenario(name), duration_s=duration_s)
+BENCH_DURATION_S = 20.0  # [s] simulated in the fixed scenario
+
+
+def run_bench(duration_s: float | None = None, scenario: str | None = None) -> dict[str, Any]:
+    """Run the bench scenario for ``duration_s`` (default 20 s) or ``scenario`` (a built-in name or a TOML
+    path; default: its whole run, to its goal or its duration) once and return its figures (times in
+    microseconds)."""
+    scn = load_scenario(scenario or BENCH_SCENARIO)
+    if duration_s is not None or scenario is None:
+        scn = apply_overrides(scn, duration_s=BENCH_DURATION_S if duration_s is None else duration_s)
     m = run_scenario(scn, RunOptions(write_log=False)).metrics
     return {
         "scenario": scn.name,

@@ -79,7 +79,12 @@ def _parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="measure controller cost and simulation speed on a fixed scenario")
     b.add_argument("--json", action="store_true", help="print the figures as JSON on the last line")
-    b.add_argument("--duration", type=float, default=20.0, help="simulated seconds to run (default 20)")
+    b.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="simulated seconds to run (default: 20 for the fixed scenario, the whole run for --scenario)",
+    )
     b.add_argument(
         "--scenario",
         default=None,
@@ -158,7 +163,7 @@ def _cmd_list(_args) -> int:
 def _cmd_bench(args) -> int:
     from quadcrawl.bench import format_bench, run_bench
 
-    if args.duration <= 0:
+    if args.duration is not None and args.duration <= 0:
         raise QuadcrawlError(f"--duration: {args.duration} must be > 0")
     figures = run_bench(duration_s=args.duration, scenario=args.scenario)
     print(format_bench(figures))

@@ -31,6 +31,7 @@ log = logging.getLogger(__name__)
 _ORIGIN = np.zeros(3)
 _VERTICAL_NORMALS = np.tile([0.0, 0.0, 1.0], (4, 1))
 _VERTICAL_NORMALS.flags.writeable = False
+_IK_PREDICT_MAX_M = 0.01  # [m] a foot target moving more than this in a trunk period: no linear IK prediction
 
 
 def shin_contact_normal(r_contact: np.ndarray, r_foot: np.ndarray) -> np.ndarray:
@@ -202,21 +203,36 @@ class Controller:
         base_des = ref.com_pos - com_off_world
         feet_in_base = (plan.feet_pos - base_des) @ R_d  # rows: R_d^T (x_f - p_b)
         # Warm start: one Newton step from last tick's solution with last tick's Jacobians, towards the new
-        # targets (the references are smooth, so the IK usually starts within tolerance and stops there)
-        if self._ik_last is None:
-            guess = self.q_des
-        else:
+        # targets (the references are smooth, so the IK usually starts within tolerance and stops there).
+        # Where a target jumped (a touchdown resets the foot reference to the foot), that linearisation is
+        # no good: start from last tick's solution moved on by its joint velocity instead.
+        guess = self.q_des + self.qd_des * self._trunk_dt
+        if self._ik_last is not None:
             feet_prev, J_inv_prev = self._ik_last
-            guess = self.q_des + np.matmul(J_inv_prev, (feet_in_base - feet_prev)[..., None]).reshape(12)
+            step = feet_in_base - feet_prev
+            if float(np.abs(step).max()) < _IK_PREDICT_MAX_M:
+                guess = self.q_des + np.matmul(J_inv_prev, step[..., None]).reshape(12)
         ik = self.kin.inverse(feet_in_base, guess)
-        self._ik_last = (feet_in_base, ik.jacobians_inv)
-        self.q_des = ik.q
-        self.ik_residual = float(ik.residual.max())  # [m] largest foot error of the last IK (diagnostic)
+        q_des, J_inv, residual = ik.q, ik.jacobians_inv, ik.residual
+        if not ik.converged.all():
+            # Newton from a poor start can stall against a joint limit far from a reachable target (seen at
+            # touchdowns, where the target jumps to the foot): try again from the measured joints and keep,
+            # leg by leg, the closer solution.
+            retry = self.kin.inverse(feet_in_base, st.q)
+            better = retry.residual < residual
+            if better.any():
+                rows = np.repeat(better, 3)
+                q_des = np.where(rows, retry.q, q_des)
+                J_inv = np.where(better[:, None, None], retry.jacobians_inv, J_inv)
+                residual = np.minimum(retry.residual, residual)
+        self._ik_last = (feet_in_base, J_inv)
+        self.q_des = q_des
+        self.ik_residual = float(residual.max())  # [m] largest foot error of the last IK (diagnostic)
         # Eq. (3): foot velocity relative to the trunk = -(trunk motion) seen at the foot, plus the foot's own.
         base_vel_des = ref.com_vel - cross(ref.omega, com_off_world)
         rel_vel_world = plan.feet_vel - base_vel_des - cross(ref.omega, plan.feet_pos - base_des)
         # eq. (4): qd_i = J_i^-1 xd_i, with the inverses the IK already has
-        self.qd_des = np.matmul(ik.jacobians_inv, (rel_vel_world @ R_d)[..., None]).reshape(12)
+        self.qd_des = np.matmul(J_inv, (rel_vel_world @ R_d)[..., None]).reshape(12)
 
     def _trunk_tick(self, s: Sensors) -> None:
         st = self.estimate(s)
