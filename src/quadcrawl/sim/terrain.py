@@ -64,8 +64,8 @@ _ROLLING_FRICTION = 0.0001  # MuJoCo's default rolling friction [m]
 # at the end of the `stones` course, up to 0.3 m/s, and the physics step 2.3x dearer for it). Natural stones are
 # not round and come to rest. In MuJoCo's pyramidal cone the resulting deceleration is 0.35-0.7 of a solid
 # sphere's 5/7 g mu_r / r (soft constraints): with 4 mm, a stone set rolling at 0.3 m/s stops after 5 cm
-# (4 cm diameter) to 28 cm (12 cm), tested; a foot still rolls a loaded 12 cm stone with a tangential push of
-# about 2 % of its load.
+# (4 cm diameter) to 28 cm (12 cm), measured (the test asks 2-40 cm); by the numbers a foot still rolls a loaded
+# 12 cm stone with a tangential push of about 2 % of its load.
 STONE_ROLLING_FRICTION = 0.004
 
 _RGBA_COURSE = (0.55, 0.58, 0.62, 1.0)
