@@ -16,6 +16,7 @@ from quadcrawl.planning.body_motion import (
     com_target_on_slope,
     diagonal_legs,
     euler_rates_to_omega,
+    euler_to_omega_dot,
     robot_height,
     support_triangle_target,
     yaw_from_ipsilateral_feet,
@@ -188,6 +189,19 @@ def test_euler_rates_to_omega_against_finite_differences() -> None:
         omega_fd = np.array([W[2, 1], W[0, 2], W[1, 0]])
         np.testing.assert_allclose(W + W.T, 0.0, atol=1e-8)
         np.testing.assert_allclose(euler_rates_to_omega(rpy, rpy_dot), omega_fd, atol=1e-7)
+
+
+def test_euler_to_omega_dot_is_the_derivative_of_omega() -> None:
+    """d/dt omega(rpy(t), rpy_dot(t)) by central differences along rpy(t) = rpy + rd t + rdd t^2 / 2."""
+    rng = np.random.default_rng(8)
+    h = 1e-6
+    for _ in range(20):
+        rpy = rng.uniform([-0.6, -0.6, -np.pi], [0.6, 0.6, np.pi])
+        rd, rdd = rng.normal(size=3), rng.normal(size=3)
+
+        w_plus, w_minus = (euler_rates_to_omega(rpy + rd * t + 0.5 * rdd * t * t, rd + rdd * t) for t in (h, -h))
+        fd = (w_plus - w_minus) / (2 * h)
+        np.testing.assert_allclose(euler_to_omega_dot(rpy, rd, rdd), fd, atol=1e-6)
 
 
 def test_euler_rates_to_omega_pure_yaw_rate() -> None:

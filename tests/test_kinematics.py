@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from quadcrawl.config import ControllerParams
+from quadcrawl.mathx.linalg3 import inv3
 from quadcrawl.robot.model import LegKinematics, RobotModel
 
 
@@ -129,10 +130,10 @@ def test_joint_velocities_eq4_inverts_the_jacobian(robot, kin) -> None:
             continue
         qd = rng.normal(size=12)
         xd = np.einsum("lij,lj->li", J, qd.reshape(4, 3))  # foot velocities (4, 3)
-        np.testing.assert_allclose(LegKinematics.joint_velocities(J, xd), qd, atol=1e-8)
+        np.testing.assert_allclose(LegKinematics.joint_velocities(inv3(J), xd), qd, atol=1e-8)
         # and against an explicit J^-1 xd per leg
         explicit = np.concatenate([np.linalg.inv(J[i]) @ xd[i] for i in range(4)])
-        np.testing.assert_allclose(LegKinematics.joint_velocities(J, xd), explicit, atol=1e-8)
+        np.testing.assert_allclose(LegKinematics.joint_velocities(inv3(J), xd), explicit, atol=1e-8)
 
 
 def test_joint_velocities_match_finite_difference_of_ik(kin) -> None:
@@ -142,7 +143,7 @@ def test_joint_velocities_match_finite_difference_of_ik(kin) -> None:
     xd = np.tile([0.05, -0.02, 0.03], (4, 1))
     dt = 1e-4
     q1 = kin.inverse(feet + xd * dt, q0).q
-    np.testing.assert_allclose((q1 - q0) / dt, LegKinematics.joint_velocities(J, xd), atol=1e-3)
+    np.testing.assert_allclose((q1 - q0) / dt, LegKinematics.joint_velocities(inv3(J), xd), atol=1e-3)
 
 
 def test_unreachable_target_reports_not_converged_and_respects_limits(robot, kin) -> None:

@@ -211,7 +211,7 @@ class Controller:
             feet_prev, J_inv_prev = self._ik_last
             step = feet_in_base - feet_prev
             if float(np.abs(step).max()) < _IK_PREDICT_MAX_M:
-                guess = self.q_des + np.matmul(J_inv_prev, step[..., None]).reshape(12)
+                guess = self.q_des + self.kin.joint_velocities(J_inv_prev, step)  # J^-1 dx, as eq. (4)
         ik = self.kin.inverse(feet_in_base, guess)
         q_des, J_inv, residual = ik.q, ik.jacobians_inv, ik.residual
         if not ik.converged.all():
@@ -232,7 +232,7 @@ class Controller:
         base_vel_des = ref.com_vel - cross(ref.omega, com_off_world)
         rel_vel_world = plan.feet_vel - base_vel_des - cross(ref.omega, plan.feet_pos - base_des)
         # eq. (4): qd_i = J_i^-1 xd_i, with the inverses the IK already has
-        self.qd_des = np.matmul(J_inv, (rel_vel_world @ R_d)[..., None]).reshape(12)
+        self.qd_des = self.kin.joint_velocities(J_inv, rel_vel_world @ R_d)
 
     def _trunk_tick(self, s: Sensors) -> None:
         st = self.estimate(s)

@@ -6,12 +6,7 @@ import math
 
 import numpy as np
 
-__all__ = ["convex_hull", "stability_margin"]
-
-
-def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Convex hull (m, 2) of 2D points (n, 2), counter-clockwise, without repeated or collinear points."""
-    return np.array(_hull([(x, y) for x, y in np.asarray(points, dtype=float)[:, :2].tolist()]))
+__all__ = ["stability_margin"]
 
 
 def _cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:

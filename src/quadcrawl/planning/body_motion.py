@@ -109,25 +109,25 @@ def _omega_and_omega_dot(
 
 def euler_rates_to_omega(rpy: np.ndarray, rpy_dot: np.ndarray) -> np.ndarray:
     """World-frame angular velocity (3,) [rad/s] of ZYX Euler angles (roll, pitch, yaw) moving at rpy_dot."""
-    _, pitch, yaw = rpy
-    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
-    E = np.array([[cy * cp, -sy, 0.0], [sy * cp, cy, 0.0], [-sp, 0.0, 1.0]])
-    return E @ rpy_dot
+    return np.array(_euler_kinematics(rpy, rpy_dot, (0.0, 0.0, 0.0))[0])
 
 
 def euler_to_omega_dot(rpy: np.ndarray, rpy_dot: np.ndarray, rpy_ddot: np.ndarray) -> np.ndarray:
     """World-frame angular acceleration (3,) [rad/s^2]: d/dt (E(rpy) rpy_dot) = E rpy_ddot + Edot rpy_dot."""
-    _, pitch, yaw = rpy
-    _, pd, yd = rpy_dot
-    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
-    E_dot = np.array(
-        [
-            [-cy * sp * pd - sy * cp * yd, -cy * yd, 0.0],
-            [-sy * sp * pd + cy * cp * yd, -sy * yd, 0.0],
-            [-cp * pd, 0.0, 0.0],
-        ]
+    return np.array(_euler_kinematics(rpy, rpy_dot, rpy_ddot)[1])
+
+
+def _euler_kinematics(rpy, rpy_dot, rpy_ddot) -> tuple[list[float], list[float]]:
+    """:func:`_omega_and_omega_dot` from the angles themselves (array-likes (3,))."""
+    _, pitch, yaw = (float(v) for v in rpy)
+    return _omega_and_omega_dot(
+        math.cos(pitch),
+        math.sin(pitch),
+        math.cos(yaw),
+        math.sin(yaw),
+        [float(v) for v in rpy_dot],
+        [float(v) for v in rpy_ddot],
     )
-    return euler_rates_to_omega(rpy, rpy_ddot) + E_dot @ rpy_dot
 
 
 @dataclass

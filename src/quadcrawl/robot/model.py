@@ -174,6 +174,7 @@ class LegKinematics:
         return IkResult(q=q, residual=res, converged=res < 10 * self.tol, jacobians=J, jacobians_inv=J_inv)
 
     @staticmethod
-    def joint_velocities(J: np.ndarray, foot_vel_in_base: np.ndarray) -> np.ndarray:
-        """Eq. (4): qd_i = J_i^-1 xd_i for each leg; J (4, 3, 3), foot velocities (4, 3) -> (12,) [rad/s]."""
-        return np.linalg.solve(J, foot_vel_in_base[..., None])[..., 0].reshape(12)
+    def joint_velocities(J_inv: np.ndarray, foot_vel_in_base: np.ndarray) -> np.ndarray:
+        """Eq. (4): qd_i = J_i^-1 xd_i for each leg, from the inverses J_inv (4, 3, 3) (an IK result's
+        ``jacobians_inv``) and the foot velocities (4, 3) -> (12,) [rad/s]."""
+        return np.matmul(J_inv, np.asarray(foot_vel_in_base)[..., None]).reshape(12)

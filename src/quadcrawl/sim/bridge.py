@@ -100,8 +100,6 @@ class MjRobotIO:
         self._geom_foot[self.foot_geom] = np.arange(4)
         self._geom_shin = np.full(model.ngeom, -1, dtype=np.int64)
         self._geom_shin[[model.geom(names.shin_geoms[leg]).id for leg in LEGS]] = np.arange(4)
-        self._geom_trunk = np.zeros(model.ngeom, dtype=bool)
-        self._geom_trunk[self.trunk_geoms] = True
         self._force6 = np.zeros(6)
         adr = [int(model.sensor_adr[model.sensor(names.foot_force_sensors[leg]).id]) for leg in LEGS]
         if adr != list(range(adr[0], adr[0] + 12, 3)):
@@ -200,14 +198,15 @@ class MjRobotIO:
         mujoco.mju_negQuat(inv, quat_wxyz)
         v_base = np.empty(3)
         mujoco.mju_rotVecQuat(v_base, qvel[:3], inv)  # world -> base frame
+        joint_pos, joint_vel = self.joint_state(data)
         return TruthState(
             t=float(data.time),
             base_pos=qpos[:3].copy(),
             base_quat_xyzw=quat_wxyz[[1, 2, 3, 0]],
             base_linvel_in_base=v_base,
             base_angvel_in_base=qvel[3:6].copy(),
-            joint_pos=data.qpos[self._qpos_sel].copy(),
-            joint_vel=data.qvel[self._qvel_sel].copy(),
+            joint_pos=joint_pos,
+            joint_vel=joint_vel,
             joint_torque=data.actuator_force[self._act_sel].copy(),
             foot_force_in_world=self.foot_forces(data) if foot_forces else np.zeros((4, 3)),
         )
