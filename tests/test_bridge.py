@@ -21,7 +21,7 @@ from quadcrawl.sim.bridge import (
     quat_wxyz_to_xyzw,
     quat_xyzw_to_wxyz,
 )
-from quadcrawl.sim.runner import make_controller
+from quadcrawl.controller import build_controller as make_controller
 from quadcrawl.sim.scenario import SensorNoise, load_scenario
 from quadcrawl.sim.sensors import SensorModel
 from quadcrawl.sim.world import World

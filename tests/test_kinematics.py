@@ -166,9 +166,9 @@ def test_joint_references_recover_from_an_ik_start_that_stalls() -> None:
     """Damped Newton started with the hind knee at its lower limit stalls 0.5 m from a reachable target (the
     situation of a touchdown on a descending ramp); the controller's joint references retry from the
     measured joints and land on the target."""
-    from quadcrawl.control.controller import Controller
+    from quadcrawl.controller import Controller
     from quadcrawl.interface import Sensors
-    from quadcrawl.planning.stand import PlannerOutput, TrunkReference
+    from quadcrawl.interface import PlannerOutput, TrunkReference
 
     ctrl = Controller(RobotModel(), ControllerParams())
     q_true = ctrl.posture.copy()

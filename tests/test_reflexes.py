@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from quadcrawl.config import ControllerParams
-from quadcrawl.control.controller import RobotState
+from quadcrawl.interface import Command, RobotState
 from quadcrawl.estimation.terrain_plane import terrain_frame
 from quadcrawl.planning.crawl import CrawlPlanner
 from quadcrawl.planning.state_machine import Phase
@@ -148,7 +148,7 @@ def _crawl_with_a_sliding_foot(params: ControllerParams, leg: int, slide_ticks: 
     """Crawl on synthetic states where ``leg`` slides down the local slope at ``speed`` [m/s] with Coulomb
     friction ``mu`` during the trunk ticks ``slide_ticks`` (first, last + 1); every other foot is still and
     carries a vertical 200 N. Returns the planner and, per tick, (phase, swing leg, PlannerOutput)."""
-    planner = CrawlPlanner(params, HIPS, command=lambda t: (0.1, 0.0, 0.0))
+    planner = CrawlPlanner(params, HIPS)
     planner.reset(COM0, 0.0, FEET0)
     feet = FEET0.copy()
     fn = 200.0
@@ -160,7 +160,7 @@ def _crawl_with_a_sliding_foot(params: ControllerParams, leg: int, slide_ticks: 
             vel[leg] = speed * DOWNHILL
             feet[leg] += vel[leg] * DT
             grf[leg] = fn * N_SLOPE - mu * fn * DOWNHILL  # Coulomb: at the cone's boundary, against the sliding
-        out = planner.update(k * DT, _state(k * DT, feet, vel, grf))
+        out = planner.update(k * DT, _state(k * DT, feet, vel, grf), Command(0.1))
         history.append((planner.phase, planner.sm.swing_leg, out))
     return planner, history
 

@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 from quadcrawl.config import ControllerParams
-from quadcrawl.control.controller import Controller
+from quadcrawl.controller import Controller
 from quadcrawl.interface import Sensors
 from quadcrawl.robot.model import RobotModel
 
@@ -85,7 +85,7 @@ def test_a_shin_contact_shares_the_weight(ctrl: Controller) -> None:
 
 def test_shin_contact_normal_points_into_the_shin_perpendicular_to_it() -> None:
     """The normal of a contact on the shin cylinder: perpendicular to the knee-foot axis, towards it."""
-    from quadcrawl.control.controller import shin_contact_normal
+    from quadcrawl.controller import shin_contact_normal
 
     rng = np.random.default_rng(3)
     for _ in range(50):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from quadcrawl.config import ControllerParams
-from quadcrawl.sim.runner import make_controller
+from quadcrawl.controller import build_controller as make_controller
 from quadcrawl.sim.scenario import Box, load_scenario
 from quadcrawl.sim.world import World
 
@@ -42,7 +42,7 @@ def test_pallet_scenario_puts_the_box_under_the_left_feet_only() -> None:
     assert x0 > 0.6 and x1 - x0 >= 1.2 and scn.goal.x_m is not None and scn.goal.x_m > x1
     assert scn.duration_s * 0.1 > scn.goal.x_m  # time enough to walk to the goal at 0.1 m/s
 
-    ctrl = make_controller(ControllerParams.from_table(scn.controller), scn.command.at)
+    ctrl = make_controller(ControllerParams.from_table(scn.controller))
     world = World(scn, ctrl.posture, robot=ctrl.robot)
     feet = world.data.site_xpos[world.io.foot_site]
     assert np.all(feet[:, 0] < x0 - 0.2)  # the robot starts before the pallet, on the ground

@@ -198,16 +198,17 @@ def _cmd_view(args) -> int:
     import mujoco.viewer
 
     from quadcrawl.config import ControllerParams
-    from quadcrawl.sim.runner import make_controller
+    from quadcrawl.controller import build_controller
+    from quadcrawl.interface import Command
     from quadcrawl.sim.world import World
 
     scn = _load(args)
-    ctrl = make_controller(ControllerParams.from_table(scn.controller), scn.command.at)
+    ctrl = build_controller(ControllerParams.from_table(scn.controller))
     world = World(scn, ctrl.posture, robot=ctrl.robot)
     with mujoco.viewer.launch_passive(world.model, world.data) as viewer:
         while viewer.is_running() and world.time < scn.duration_s:
             t0 = time.perf_counter()
-            world.step(ctrl.step(world.sensors()))
+            world.step(ctrl.step(world.sensors(), Command(*scn.command.at(world.time))))
             viewer.sync()
             time.sleep(max(0.0, world.model.opt.timestep - (time.perf_counter() - t0)))
     return 0

@@ -12,41 +12,17 @@ stance feet under unilateral and friction-cone constraints; feed-forward torques
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from quadcrawl.config import ControllerParams
 from quadcrawl.control.grf_qp import GrfQp
+from quadcrawl.interface import TrunkReference
 from quadcrawl.mathx.rotations import rotation_error
 
-__all__ = ["TrunkController", "TrunkReference", "TrunkOutput"]
+__all__ = ["GRAVITY", "TrunkController"]
 
 GRAVITY = 9.81  # [m/s^2]
-
-
-@dataclass
-class TrunkReference:
-    """Desired trunk motion: CoM position (3,) [m], velocity (3,) [m/s], acceleration (3,) [m/s^2] in the
-    world; orientation R_WB_des (3, 3); angular velocity (3,) [rad/s] and acceleration (3,) in the world."""
-
-    com_pos: np.ndarray
-    com_vel: np.ndarray
-    com_acc: np.ndarray
-    R_des: np.ndarray
-    omega: np.ndarray
-    omega_dot: np.ndarray
-
-
-@dataclass(frozen=True)
-class TrunkOutput:
-    """One trunk-controller tick: wrench_des (6,), grf (4, 3) [N] (zero for legs not in the contact set),
-    tau_ff (12,) [Nm], qp_status."""
-
-    wrench_des: np.ndarray
-    grf: np.ndarray
-    tau_ff: np.ndarray
-    qp_status: str
 
 
 _INSCRIBED_PYRAMID = 1.0 / math.sqrt(2.0)  # pyramid faces / cone coefficient: the inscribed pyramid [-]

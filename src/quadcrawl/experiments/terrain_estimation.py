@@ -99,11 +99,13 @@ def _simulate(scn, until_t: float | None = None, stop_on_goal: bool = True) -> t
     from quadcrawl.estimation.terrain_plane import vertical_fit
     from quadcrawl.mathx.rotations import matrix_to_rpy, quat_xyzw_to_matrix
     from quadcrawl.planning.state_machine import Phase
-    from quadcrawl.sim.runner import FALL_HEIGHT_M, FALL_TILT_DEG, make_controller
+    from quadcrawl.controller import build_controller
+    from quadcrawl.interface import Command
+    from quadcrawl.sim.runner import FALL_HEIGHT_M, FALL_TILT_DEG
     from quadcrawl.sim.world import World
 
     params = ControllerParams.from_table(scn.controller)
-    ctrl = make_controller(params, scn.command.at)
+    ctrl = build_controller(params)
     world = World(scn, ctrl.posture, robot=ctrl.robot)
     rec = _Run()
     t_end = scn.duration_s if until_t is None else min(until_t, scn.duration_s)
@@ -111,7 +113,7 @@ def _simulate(scn, until_t: float | None = None, stop_on_goal: bool = True) -> t
     dec = params.decimation
     n_planes = n_trans = 0
     for k in range(n_ticks):
-        world.step(ctrl.step(world.sensors()))
+        world.step(ctrl.step(world.sensors(), Command(*scn.command.at(world.time))))
         planner = ctrl.planner
         history = getattr(planner, "plane_history", [])
         while n_planes < len(history):  # a body motion started on this tick: the plane was just fitted

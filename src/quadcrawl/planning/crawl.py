@@ -24,12 +24,11 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
 
 import numpy as np
 
 from quadcrawl.config import ControllerParams
-from quadcrawl.control.trunk import TrunkReference
+from quadcrawl.interface import Command, PlannerOutput, PlannerStatus, RobotState, TrunkReference
 from quadcrawl.estimation.terrain_plane import PlaneFit, affine_fit, terrain_frame, terrain_roll_pitch, vertical_fit
 from quadcrawl.estimation.terrain_smart import SmartTerrainEstimator
 from quadcrawl.mathx.rotations import matrix_to_rpy, rpy_to_matrix_zyx
@@ -40,7 +39,6 @@ from quadcrawl.planning.body_motion import (
     support_triangle_target,
     yaw_from_ipsilateral_feet,
 )
-from quadcrawl.planning.stand import PlannerOutput
 from quadcrawl.planning.state_machine import CrawlStateMachine, Phase, Transition
 from quadcrawl.planning.stepping import StepPlan, default_step, default_step_about_hip, phase_durations
 from quadcrawl.planning.swing import SwingTrajectory
@@ -50,13 +48,6 @@ from quadcrawl.reflexes.step_reflex import StepReflexTrajectory, frontal_impact
 __all__ = ["CrawlPlanner"]
 
 log = logging.getLogger(__name__)
-
-Command = Callable[[float], tuple[float, float, float]]
-
-
-def _zero_command(t: float) -> tuple[float, float, float]:
-    return (0.0, 0.0, 0.0)
-
 
 def _norm3(v: np.ndarray) -> float:
     """Euclidean norm of a 3-vector, on plain floats (np.linalg.norm costs microseconds on such arrays)."""
@@ -71,14 +62,13 @@ _FULL_LOAD.setflags(write=False)
 
 
 class CrawlPlanner:
-    """Planner of the statically stable crawl. ``command(t) -> (vx, vy, yaw_rate)`` is the user's
-    set-point [m/s, m/s, rad/s] in the horizontal frame; ``hips_in_base`` (4, 3) [m] the HAA joints."""
+    """Planner of the statically stable crawl; ``hips_in_base`` (4, 3) [m] the HAA joints. The user's set-point
+    comes with every :meth:`update` (a :class:`~quadcrawl.interface.Command`, horizontal frame)."""
 
-    def __init__(self, params: ControllerParams, hips_in_base: np.ndarray, command: Command | None = None) -> None:
+    def __init__(self, params: ControllerParams, hips_in_base: np.ndarray) -> None:
         self.p = params
         self.sp = params.stepping
         self.hips_in_base = np.asarray(hips_in_base, dtype=float)
-        self.command = command or _zero_command
         self.smart = SmartTerrainEstimator(params.smart_terrain) if params.terrain_estimator == "smart" else None
         self.fit = affine_fit if params.terrain_estimator == "affine" else vertical_fit
         self.sm = CrawlStateMachine(params.sequence, 1.0, 1.0, self.sp.load_unload_time_s)
@@ -357,11 +347,11 @@ class CrawlPlanner:
                 self.sm.t_swing = self.swing.duration
 
     # -- main -----------------------------------------------------------------------------------------------
-    def update(self, t: float, st) -> PlannerOutput:
-        """References at time t [s] for the controller's estimate ``st`` (a RobotState)."""
+    def update(self, t: float, st: RobotState, command: Command) -> PlannerOutput:
+        """References at time t [s] for the controller's estimate ``st`` and the user's ``command``."""
         self._swing_ref = None
-        cmd = tuple(map(float, self.command(t)))
-        moving = any(abs(c) > 1e-9 for c in cmd)
+        cmd = command.as_tuple()
+        moving = not command.is_zero
         dt = 0.0 if self.t_last is None else t - self.t_last
         self.yaw_des += cmd[2] * dt
         self.t_last = t
@@ -453,6 +443,16 @@ class CrawlPlanner:
             load_scale=load,
             normals=normals,
             mu=self.mu.copy(),
+        )
+
+    @property
+    def status(self) -> PlannerStatus:
+        """Counters so far: touchdowns, reschedulings, reflexes."""
+        return PlannerStatus(
+            phase=self.sm.phase.value,
+            touchdowns=self.touchdowns,
+            reschedules=self.reschedules,
+            reflexes=dict(self.reflexes),
         )
 
     @property

@@ -2,33 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from quadcrawl.control.trunk import TrunkReference
+from quadcrawl.interface import Command, PlannerOutput, PlannerStatus, RobotState, TrunkReference
 from quadcrawl.mathx.rotations import rpy_to_matrix_zyx
 
-__all__ = ["PlannerOutput", "StandPlanner"]
-
-
-@dataclass(frozen=True)
-class PlannerOutput:
-    """What a planner gives the trunk controller and the joint impedance each trunk tick.
-
-    trunk: the trunk reference; feet_pos (4, 3) [m] and feet_vel (4, 3) [m/s] desired feet in the world;
-    stance (4,) bool, legs in the trunk controller's contact set; load_scale (4,) in [0, 1] (load/unload
-    ramps); normals (4, 3) unit terrain normals under the feet; mu (4,) friction coefficients the trunk
-    controller should assume per foot (None: its configured default).
-    """
-
-    trunk: TrunkReference
-    feet_pos: np.ndarray
-    feet_vel: np.ndarray
-    stance: np.ndarray
-    load_scale: np.ndarray
-    normals: np.ndarray
-    mu: np.ndarray | None = None
+__all__ = ["StandPlanner"]
 
 
 class StandPlanner:
@@ -56,8 +35,13 @@ class StandPlanner:
             normals=np.tile([0.0, 0.0, 1.0], (4, 1)),
         )
 
-    def update(self, t: float, state) -> PlannerOutput:
-        """The (constant) references at time t [s]."""
+    def update(self, t: float, state: RobotState, command: Command) -> PlannerOutput:
+        """The (constant) references at time t [s]; the command is ignored (this planner stands)."""
         if self._out is None:
             raise RuntimeError("StandPlanner.update called before reset")
         return self._out
+
+    @property
+    def status(self) -> PlannerStatus:
+        """Standing: no touchdowns, no reflexes."""
+        return PlannerStatus(phase="stand")

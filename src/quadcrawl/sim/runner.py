@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from quadcrawl.config import SIM_DT, ControllerParams
-from quadcrawl.control.controller import Controller
+from quadcrawl.controller import build_controller
+from quadcrawl.interface import Command
 from quadcrawl.errors import UnsupportedFeatureError
 from quadcrawl.mathx.polygon import stability_margin
 from quadcrawl.mathx.rotations import matrix_to_rpy, quat_xyzw_to_matrix
@@ -79,7 +80,8 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
     params = ControllerParams.from_table(scenario.controller)
     if opts.out_dir is not None:
         Path(opts.out_dir).mkdir(parents=True, exist_ok=True)  # fail before simulating, not after
-    ctrl = make_controller(params, scenario.command.at)
+    ctrl = build_controller(params)
+    command_at = scenario.command.at
     world = World(scenario, ctrl.posture, robot=ctrl.robot)
     renderer = None
     frames: list[np.ndarray] = []
@@ -128,7 +130,7 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
     for k in range(n_ticks):
         s = world.sensors() if ctrl.needs_full_sensors else world.joint_readings()
         t0 = time.perf_counter()
-        tau = ctrl.step(s)
+        tau = ctrl.step(s, Command(*command_at(world.time)))
         tick_s.append(time.perf_counter() - t0)
         np.abs(ctrl.tau_demand, out=demand)
         ratio = float((demand * inv_limits).max())
@@ -188,6 +190,7 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
     if opts.progress is not None:
         opts.progress(1.0)
 
+    status = ctrl.planner.status
     truth = world.truth()
     R = quat_xyzw_to_matrix(truth.base_quat_xyzw)
     yaw = float(np.degrees(matrix_to_rpy(R)[2]))
@@ -218,10 +221,10 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
         "realtime_factor": round(sim_time / wall, 3) if wall > 0 else None,
         "controller_tick_us": _stats_us(tick_s),
         "physics_step_us": _stats_us(physics_s),
-        "touchdowns": int(getattr(ctrl.planner, "touchdowns", 0)),
-        "reschedules": int(getattr(ctrl.planner, "reschedules", 0)),
+        "touchdowns": status.touchdowns,
+        "reschedules": status.reschedules,
         "reflexes": {
-            **dict(getattr(ctrl.planner, "reflexes", {"step": None, "height": None})),
+            **status.reflexes,
             "shin": ctrl.shin_events if scenario.sensors.shin_contact_sensors else None,
         },
         "final_pose": {
@@ -252,12 +255,3 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
         renderer.close()
     return RunResult(metrics=metrics, series=arrays)
 
-
-def make_controller(params: ControllerParams, command=None) -> Controller:
-    """The controller for HyQ with ``params``, crawling after ``command(t) -> (vx, vy, yaw_rate)``
-    (standing still while the command is zero)."""
-    from quadcrawl.planning.crawl import CrawlPlanner
-    from quadcrawl.robot.model import RobotModel
-
-    robot = RobotModel()
-    return Controller(robot, params, planner=CrawlPlanner(params, robot.hips_in_base, command))

@@ -10,21 +10,28 @@ from the planned trunk pose (eqs. (3)-(4)), so the impedance agrees with the tru
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
-
 import numpy as np
 import pinocchio as pin
 
 from quadcrawl.config import ControllerParams
-from quadcrawl.control.trunk import TrunkController, TrunkOutput
+from quadcrawl.control.trunk import TrunkController
 from quadcrawl.estimation.contact import contact_flags, estimate_grf
-from quadcrawl.interface import JointReadings, Sensors
+from quadcrawl.interface import (
+    STAND_STILL,
+    Command,
+    JointReadings,
+    Planner,
+    PlannerOutput,
+    RobotState,
+    Sensors,
+    TrunkOutput,
+)
 from quadcrawl.mathx.rotations import cross, matrix_to_rpy, quat_xyzw_to_matrix, skew
-from quadcrawl.planning.stand import PlannerOutput, StandPlanner
+from quadcrawl.planning.stand import StandPlanner
 from quadcrawl.robot.description import LEGS
 from quadcrawl.robot.model import LegKinematics, RobotModel
 
-__all__ = ["Controller", "RobotState", "shin_contact_normal"]
+__all__ = ["Controller", "build_controller", "shin_contact_normal"]
 
 log = logging.getLogger(__name__)
 
@@ -52,44 +59,12 @@ def shin_contact_normal(r_contact: np.ndarray, r_foot: np.ndarray) -> np.ndarray
     return to_axis / dist
 
 
-@dataclass(frozen=True)
-class RobotState:
-    """The controller's estimate of the robot's state at one trunk tick (world frame unless named).
-
-    base_pos (3,) [m], R_WB (3, 3), omega (3,) [rad/s] world, com (3,) [m], com_vel (3,) [m/s],
-    feet_pos (4, 3) [m], feet_vel (4, 3) [m/s], J (4, 3, 3) leg Jacobians of the feet in the world frame,
-    gravity_joints (12,) [Nm], grf (4, 3) [N] estimated GRFs, contacts (4,) bool, q / qd (12,) joint
-    positions / velocities.
-    """
-
-    t: float
-    base_pos: np.ndarray
-    R_WB: np.ndarray
-    omega: np.ndarray
-    com: np.ndarray
-    com_vel: np.ndarray
-    feet_pos: np.ndarray
-    J: np.ndarray
-    gravity_joints: np.ndarray
-    grf: np.ndarray
-    contacts: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    feet_vel: np.ndarray
-    shin_points: np.ndarray | None = None  # (4, 3) [m] shin contact points (NaN rows: none); None: no sensors
-    shin_J: np.ndarray | None = None  # (4, 3, 3) Jacobians of those points w.r.t. the leg joints, world frame
-    shin_normals: np.ndarray | None = None  # (4, 3) contact normals on the shins (into the shin), world frame
-
-    @property
-    def com_in_base(self) -> np.ndarray:
-        """CoM offset from the base origin (3,) [m], base frame."""
-        return self.R_WB.T @ (self.com - self.base_pos)
-
-
 class Controller:
     """Whole controller for one robot. ``step(sensors)`` once per simulator tick (1 kHz)."""
 
-    def __init__(self, robot: RobotModel, params: ControllerParams | None = None, planner=None) -> None:
+    def __init__(
+        self, robot: RobotModel, params: ControllerParams | None = None, planner: Planner | None = None
+    ) -> None:
         self.robot = robot
         self.params = params or ControllerParams()
         self.planner = planner or StandPlanner()
@@ -234,13 +209,13 @@ class Controller:
         # eq. (4): qd_i = J_i^-1 xd_i, with the inverses the IK already has
         self.qd_des = self.kin.joint_velocities(J_inv, rel_vel_world @ R_d)
 
-    def _trunk_tick(self, s: Sensors) -> None:
+    def _trunk_tick(self, s: Sensors, command: Command) -> None:
         st = self.estimate(s)
         if not self._started:
             yaw = matrix_to_rpy(st.R_WB)[2]
             self.planner.reset(st.com, yaw, st.feet_pos)
             self._started = True
-        plan = self.planner.update(s.t, st)
+        plan = self.planner.update(s.t, st, command)
         wrench = self.trunk.desired_wrench(plan.trunk, st.com, st.com_vel, st.R_WB, st.omega)
         shin_legs = np.zeros(0, dtype=int)
         if st.shin_points is not None and self.params.shin_contacts:
@@ -281,16 +256,29 @@ class Controller:
         ticks the joint impedance reads the encoders alone (:class:`JointReadings` is enough)."""
         return self.tick % self.params.decimation == 0
 
-    def step(self, s: Sensors | JointReadings) -> np.ndarray:
-        """Joint torques (12,) [Nm], leg order, saturated at the actuator limits, for this tick's readings.
+    def step(self, s: Sensors | JointReadings, command: Command = STAND_STILL) -> np.ndarray:
+        """Joint torques (12,) [Nm], leg order, saturated at the actuator limits, for this tick's readings and
+        the user's ``command`` (read on trunk ticks; between them the joint impedance runs alone).
 
         ``s`` must be the full :class:`Sensors` on trunk ticks (see :attr:`needs_full_sensors`)."""
         if self.tick % self.params.decimation == 0:
             if not isinstance(s, Sensors):
                 raise TypeError(f"a trunk tick needs the full Sensors, got {type(s).__name__}")
-            self._trunk_tick(s)
+            if not isinstance(command, Command):
+                raise TypeError(f"command must be a quadcrawl Command, got {type(command).__name__}")
+            self._trunk_tick(s, command)
         self.tick += 1
         p = self.params
         tau_pd = p.kp_joint * (self.q_des - s.joint_pos) + p.kd_joint * (self.qd_des - s.joint_vel)
         self.tau_demand = self.tau_ff + tau_pd
         return np.minimum(np.maximum(self.tau_demand, self._neg_limits), self.limits)  # np.clip, cheaper
+
+
+def build_controller(params: ControllerParams | None = None, robot: RobotModel | None = None) -> Controller:
+    """The crawl controller (Sections III-V) for ``robot`` (default: HyQ from example-robot-data) with
+    ``params`` (default: :class:`ControllerParams`'s). Step it with ``step(readings, command)``."""
+    from quadcrawl.planning.crawl import CrawlPlanner
+
+    params = params or ControllerParams()
+    robot = robot or RobotModel()
+    return Controller(robot, params, planner=CrawlPlanner(params, robot.hips_in_base))
