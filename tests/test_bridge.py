@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from quadcrawl.config import ControllerParams
+from quadcrawl.controller import build_controller as make_controller
 from quadcrawl.mathx.rotations import quat_xyzw_to_matrix
 from quadcrawl.robot.description import LEGS, load_description
 from quadcrawl.robot.mjcf import add_robot
@@ -21,7 +22,6 @@ from quadcrawl.sim.bridge import (
     quat_wxyz_to_xyzw,
     quat_xyzw_to_wxyz,
 )
-from quadcrawl.controller import build_controller as make_controller
 from quadcrawl.sim.scenario import SensorNoise, load_scenario
 from quadcrawl.sim.sensors import SensorModel
 from quadcrawl.sim.world import World

@@ -12,9 +12,9 @@ import pytest
 from quadcrawl.config import SIM_DT, ControllerParams
 from quadcrawl.control.grf_qp import contact_frame
 from quadcrawl.control.trunk import GRAVITY, TrunkController
-from quadcrawl.interface import TrunkReference
 from quadcrawl.errors import ConfigError, QuadcrawlError
 from quadcrawl.estimation.contact import contact_flags, estimate_grf
+from quadcrawl.interface import TrunkReference
 from quadcrawl.mathx.polygon import stability_margin
 from quadcrawl.mathx.rotations import (
     matrix_to_rpy,

@@ -167,8 +167,7 @@ def test_joint_references_recover_from_an_ik_start_that_stalls() -> None:
     situation of a touchdown on a descending ramp); the controller's joint references retry from the
     measured joints and land on the target."""
     from quadcrawl.controller import Controller
-    from quadcrawl.interface import Sensors
-    from quadcrawl.interface import PlannerOutput, TrunkReference
+    from quadcrawl.interface import PlannerOutput, Sensors, TrunkReference
 
     ctrl = Controller(RobotModel(), ControllerParams())
     q_true = ctrl.posture.copy()

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from quadcrawl.config import ControllerParams
-from quadcrawl.interface import Command, RobotState
 from quadcrawl.estimation.terrain_plane import terrain_frame
+from quadcrawl.interface import Command, RobotState
 from quadcrawl.planning.crawl import CrawlPlanner
 from quadcrawl.planning.state_machine import Phase
 from quadcrawl.reflexes.slip import estimate_friction, slipping

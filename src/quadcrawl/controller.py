@@ -10,6 +10,7 @@ from the planned trunk pose (eqs. (3)-(4)), so the impedance agrees with the tru
 from __future__ import annotations
 
 import logging
+
 import numpy as np
 import pinocchio as pin
 

@@ -96,11 +96,11 @@ def _closed_form_e_ls(feet_xy: np.ndarray, raised: np.ndarray, height: float) ->
 def _simulate(scn, until_t: float | None = None, stop_on_goal: bool = True) -> tuple[_Run, object]:
     """Run ``scn`` closed-loop (until ``until_t`` [s] or its duration / goal / a fall); returns the record."""
     from quadcrawl.config import SIM_DT, ControllerParams
+    from quadcrawl.controller import build_controller
     from quadcrawl.estimation.terrain_plane import vertical_fit
+    from quadcrawl.interface import Command
     from quadcrawl.mathx.rotations import matrix_to_rpy, quat_xyzw_to_matrix
     from quadcrawl.planning.state_machine import Phase
-    from quadcrawl.controller import build_controller
-    from quadcrawl.interface import Command
     from quadcrawl.sim.runner import FALL_HEIGHT_M, FALL_TILT_DEG
     from quadcrawl.sim.world import World
 

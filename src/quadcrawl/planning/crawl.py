@@ -28,9 +28,9 @@ import math
 import numpy as np
 
 from quadcrawl.config import ControllerParams
-from quadcrawl.interface import Command, PlannerOutput, PlannerStatus, RobotState, TrunkReference
 from quadcrawl.estimation.terrain_plane import PlaneFit, affine_fit, terrain_frame, terrain_roll_pitch, vertical_fit
 from quadcrawl.estimation.terrain_smart import SmartTerrainEstimator
+from quadcrawl.interface import Command, PlannerOutput, PlannerStatus, RobotState, TrunkReference
 from quadcrawl.mathx.rotations import matrix_to_rpy, rpy_to_matrix_zyx
 from quadcrawl.planning.body_motion import (
     BodyMotion,
@@ -48,6 +48,7 @@ from quadcrawl.reflexes.step_reflex import StepReflexTrajectory, frontal_impact
 __all__ = ["CrawlPlanner"]
 
 log = logging.getLogger(__name__)
+
 
 def _norm3(v: np.ndarray) -> float:
     """Euclidean norm of a 3-vector, on plain floats (np.linalg.norm costs microseconds on such arrays)."""

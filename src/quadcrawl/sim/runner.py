@@ -19,8 +19,8 @@ import numpy as np
 
 from quadcrawl.config import SIM_DT, ControllerParams
 from quadcrawl.controller import build_controller
-from quadcrawl.interface import Command
 from quadcrawl.errors import UnsupportedFeatureError
+from quadcrawl.interface import Command
 from quadcrawl.mathx.polygon import stability_margin
 from quadcrawl.mathx.rotations import matrix_to_rpy, quat_xyzw_to_matrix
 from quadcrawl.sim.scenario import Scenario
@@ -254,4 +254,3 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
     if renderer is not None:
         renderer.close()
     return RunResult(metrics=metrics, series=arrays)
-
