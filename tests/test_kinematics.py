@@ -166,21 +166,25 @@ def test_joint_references_recover_from_an_ik_start_that_stalls() -> None:
     """Damped Newton started with the hind knee at its lower limit stalls 0.5 m from a reachable target (the
     situation of a touchdown on a descending ramp); the controller's joint references retry from the
     measured joints and land on the target."""
-    from quadcrawl.controller import Controller
+    from quadcrawl.control.joint_references import JointReferences
+    from quadcrawl.estimation.state import StateEstimator
     from quadcrawl.interface import PlannerOutput, Sensors, TrunkReference
 
-    ctrl = Controller(RobotModel(), ControllerParams())
-    q_true = ctrl.posture.copy()
+    robot = RobotModel()
+    params = ControllerParams()
+    posture = np.array([*params.posture_front, *params.posture_front, *params.posture_hind, *params.posture_hind])
+    refs = JointReferences(robot, posture, 1.0 / params.trunk_rate_hz)
+    q_true = posture.copy()
     q_true[9:12] = [-0.07, -1.0, 0.45]
     bad = q_true.copy()
     bad[9:12] = [-0.02, -0.36, 0.349]
-    target = ctrl.kin.foot_positions(q_true)
-    assert not ctrl.kin.inverse(target, bad).converged[3]  # the start alone fails
+    target = refs.kin.foot_positions(q_true)
+    assert not refs.kin.inverse(target, bad).converged[3]  # the start alone fails
 
     quat = np.array([0.0, 0.0, 0.0, 1.0])
     zero = np.zeros(3)
     s = Sensors(0.0, q_true, np.zeros(12), np.zeros(12), quat, zero, np.array([0.0, 0.0, 0.6]), quat, zero, zero)
-    st = ctrl.estimate(s)
+    st = StateEstimator(robot, params.contact_threshold_n).estimate(s, np.tile([0.0, 0.0, 1.0], (4, 1)))
     trunk = TrunkReference(com_pos=st.com, com_vel=zero, com_acc=zero, R_des=np.eye(3), omega=zero, omega_dot=zero)
     plan = PlannerOutput(
         trunk=trunk,
@@ -190,7 +194,7 @@ def test_joint_references_recover_from_an_ik_start_that_stalls() -> None:
         load_scale=np.ones(4),
         normals=np.tile([0.0, 0.0, 1.0], (4, 1)),
     )
-    ctrl.q_des, ctrl.qd_des = bad, np.zeros(12)
-    ctrl._joint_references(st, plan)
-    np.testing.assert_allclose(ctrl.q_des, q_true, atol=1e-3)
-    assert ctrl.ik_residual < 1e-4
+    refs.q_des, refs.qd_des = bad, np.zeros(12)
+    refs.update(st, plan)
+    np.testing.assert_allclose(refs.q_des, q_true, atol=1e-3)
+    assert refs.ik_residual < 1e-4

@@ -46,7 +46,7 @@ def test_shin_point_jacobian_matches_finite_differences(ctrl: Controller) -> Non
     def point(qj: np.ndarray, leg: int) -> np.ndarray:
         qq = rb.q_pin(base, np.array([0.0, 0.0, 0.0, 1.0]), qj)
         pin.forwardKinematics(rb.model, data, qq)
-        jid = ctrl._knee_ids[leg]
+        jid = rb.knee_joint_ids[leg]
         return data.oMi[jid].act(np.array([0.17, 0.0, 0.0]))  # 17 cm along the shin from the knee
 
     shin = np.array([point(q, leg) for leg in range(4)])
@@ -85,7 +85,7 @@ def test_a_shin_contact_shares_the_weight(ctrl: Controller) -> None:
 
 def test_shin_contact_normal_points_into_the_shin_perpendicular_to_it() -> None:
     """The normal of a contact on the shin cylinder: perpendicular to the knee-foot axis, towards it."""
-    from quadcrawl.controller import shin_contact_normal
+    from quadcrawl.estimation.state import shin_contact_normal
 
     rng = np.random.default_rng(3)
     for _ in range(50):

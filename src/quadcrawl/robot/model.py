@@ -24,8 +24,9 @@ class RobotModel:
     """Pinocchio model of a quadruped with index maps from leg order to Pinocchio's vectors.
 
     Attributes: ``model`` (pin.Model with a free-flyer root), ``mass`` [kg], ``q_idx`` / ``v_idx`` (12,)
-    indices of the leg-order joints into q (nq,) / v (nv,), ``foot_frame_ids`` (4,), ``torque_limits`` (12,)
-    [Nm], ``joint_lower`` / ``joint_upper`` (12,) [rad], ``foot_radius`` [m].
+    indices of the leg-order joints into q (nq,) / v (nv,), ``foot_frame_ids`` (4,), ``knee_joint_ids`` (4,),
+    ``leg_v_start`` (4,) first column of each leg's joints in v, ``torque_limits`` (12,) [Nm],
+    ``joint_lower`` / ``joint_upper`` (12,) [rad], ``foot_radius`` [m].
     """
 
     def __init__(self, desc: RobotDescription | None = None) -> None:
@@ -37,6 +38,13 @@ class RobotModel:
         self.q_idx = np.array([self.model.joints[j].idx_q for j in jids])
         self.v_idx = np.array([self.model.joints[j].idx_v for j in jids])
         self.foot_frame_ids = np.array([self.model.getFrameId(self.desc.foot_link_names[leg]) for leg in LEGS])
+        knees = [self.model.getJointId(self.desc.leg_joint_names[leg][2]) for leg in LEGS]
+        self.knee_joint_ids: tuple[int, ...] = tuple(int(j) for j in knees)  # KFE joints, leg order
+        cols = self.v_idx.reshape(4, 3)
+        if any(list(c) != list(range(int(c[0]), int(c[0]) + 3)) for c in cols):
+            raise ValueError("each leg's joints must be consecutive in Pinocchio's velocity vector")
+        # first column of each leg's three joints in v (nv,): a leg's Jacobian block is [:, c : c + 3]
+        self.leg_v_start: tuple[int, ...] = tuple(int(c[0]) for c in cols)
         haa = [self.model.getJointId(self.desc.leg_joint_names[leg][0]) for leg in LEGS]
         self.hips_in_base = np.array([self.model.jointPlacements[j].translation for j in haa])  # (4, 3) [m]
         self.torque_limits = np.array([self.desc.joints[n].effort for n in names])
@@ -104,12 +112,9 @@ class LegKinematics:
         self.tol = tol  # [m]
         self.max_iter = max_iter
         self._q = robot.q_pin(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(12))
-        self._cols = robot.v_idx.reshape(4, 3)
         # Plain ints and contiguous column ranges: the per-call Python overhead is most of the cost here.
         self._fids = [int(f) for f in robot.foot_frame_ids]
-        self._c0 = [int(c[0]) for c in self._cols]
-        if any(list(c) != list(range(c0, c0 + 3)) for c, c0 in zip(self._cols, self._c0, strict=True)):
-            raise ValueError("each leg's joints must be consecutive in Pinocchio's velocity vector")
+        self._c0 = list(robot.leg_v_start)
         self._feet_buf = np.empty((4, 3))
 
     def _update(self, q_joints: np.ndarray, jacobians: bool) -> None:
