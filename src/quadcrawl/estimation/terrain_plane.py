@@ -13,7 +13,7 @@ import numpy as np
 
 from quadcrawl.errors import ConfigError
 
-__all__ = ["PlaneFit", "affine_fit", "terrain_frame", "terrain_roll_pitch", "vertical_fit"]
+__all__ = ["PlaneFit", "affine_fit", "make_plane", "terrain_frame", "terrain_roll_pitch", "vertical_fit"]
 
 _E_Z = np.array([0.0, 0.0, 1.0])
 RANK_RTOL = 1e-6  # singular-value ratio below which the feet count as aligned (rank deficient)
@@ -35,6 +35,16 @@ class PlaneFit:
     pitch: float
     residual: float
     rank_ok: bool
+
+    def height_at(self, x: float, y: float) -> float:
+        """z [m] of the plane at (x, y) [m]: the solution of normal . (p - point) = 0."""
+        (nx, ny, nz), (px, py, pz) = self.normal.tolist(), self.point.tolist()
+        return pz - (nx * (x - px) + ny * (y - py)) / nz
+
+    def rise_along(self, dx: float, dy: float) -> float:
+        """dz [m] of a step (dx, dy) [m] along the plane: the step stays in the plane (normal . d = 0)."""
+        nx, ny, nz = self.normal.tolist()
+        return -(nx * dx + ny * dy) / nz
 
 
 def terrain_roll_pitch(normal: np.ndarray, yaw: float = 0.0) -> tuple[float, float]:
@@ -107,9 +117,11 @@ def _full_rank(centred: np.ndarray, k: int, rank_rtol: float) -> bool:
     return bool(s[0] > 0.0 and s[k - 1] > rank_rtol * s[0])
 
 
-def _make(normal: np.ndarray, point: np.ndarray, residual: float, rank_ok: bool) -> PlaneFit:
-    normal = normal.copy()
-    point = point.copy()
+def make_plane(normal: np.ndarray, point: np.ndarray, residual: float, rank_ok: bool) -> PlaneFit:
+    """A :class:`PlaneFit` with read-only copies of the unit ``normal`` (3,) and ``point`` (3,) [m], its roll
+    and pitch by eq. (26)."""
+    normal = np.array(normal, dtype=float)
+    point = np.array(point, dtype=float)
     normal.setflags(write=False)
     point.setflags(write=False)
     roll, pitch = terrain_roll_pitch(normal)
@@ -136,15 +148,15 @@ def vertical_fit(
     P = _as_feet(feet_pos_in_world)
     point = P.mean(axis=0) if len(P) else np.zeros(3)
     if len(P) == 0:
-        return _make(_fallback(fallback_normal), point, 0.0, False)
+        return make_plane(_fallback(fallback_normal), point, 0.0, False)
     A = np.column_stack([P[:, 0], P[:, 1], np.ones(len(P))])  # eq. (25)
     b = -P[:, 2]
     x = np.linalg.pinv(A) @ b  # eq. (24)
     e_ls = float(np.linalg.norm(A @ x - b))  # Section VI-C
     if not _full_rank(P[:, :2] - point[:2], 2, rank_rtol):
-        return _make(_fallback(fallback_normal), point, e_ls, False)
+        return make_plane(_fallback(fallback_normal), point, e_ls, False)
     n = np.array([x[0], x[1], 1.0])
-    return _make(n / np.linalg.norm(n), point, e_ls, True)  # eq. (26)
+    return make_plane(n / np.linalg.norm(n), point, e_ls, True)  # eq. (26)
 
 
 def affine_fit(
@@ -164,12 +176,12 @@ def affine_fit(
     """
     P = _as_feet(feet_pos_in_world)
     if len(P) == 0:
-        return _make(_fallback(fallback_normal), np.zeros(3), 0.0, False)
+        return make_plane(_fallback(fallback_normal), np.zeros(3), 0.0, False)
     x_bar = P.mean(axis=0)  # eq. (27)
     R = P - x_bar
     if not _full_rank(R, 2, rank_rtol):
         n = _fallback(fallback_normal)
-        return _make(n, x_bar, np.linalg.norm(R @ n), False)
+        return make_plane(n, x_bar, np.linalg.norm(R @ n), False)
     _, _, Vt = np.linalg.svd(R)
     n = _unit_up(Vt[-1])  # eq. (28)
-    return _make(n, x_bar, np.linalg.norm(R @ n), True)
+    return make_plane(n, x_bar, np.linalg.norm(R @ n), True)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadcrawl.errors import ConfigError
-from quadcrawl.estimation.terrain_plane import PlaneFit, terrain_roll_pitch, vertical_fit
+from quadcrawl.estimation.terrain_plane import PlaneFit, make_plane, vertical_fit
 
 __all__ = [
     "SmartTerrainEstimator",
@@ -256,15 +256,6 @@ def _unit_up(normal: np.ndarray, what: str) -> np.ndarray:
     return -n if n[2] < 0.0 else n
 
 
-def _plane(normal: np.ndarray, point: np.ndarray, residual: float) -> PlaneFit:
-    normal = normal.copy()
-    point = point.copy()
-    normal.setflags(write=False)
-    point.setflags(write=False)
-    roll, pitch = terrain_roll_pitch(normal)
-    return PlaneFit(normal, point, roll, pitch, float(residual), True)
-
-
 class SmartTerrainEstimator:
     """Terrain plane with the rough-terrain correction of Section VI-C, updated at each touchdown.
 
@@ -328,4 +319,4 @@ class SmartTerrainEstimator:
         n_t = -n_t if n_t[2] < 0.0 else n_t
         self.last_weights = w
         self._n_old = n_t.copy()
-        return _plane(n_t, np.asarray(fit.point, dtype=float), e_ls)
+        return make_plane(n_t, fit.point, e_ls, True)

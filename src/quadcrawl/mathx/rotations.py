@@ -12,6 +12,7 @@ __all__ = [
     "matrix_to_rpy",
     "quat_xyzw_to_matrix",
     "rotation_error",
+    "rpy_matrix_from_sincos",
     "rpy_to_matrix_zyx",
     "skew",
 ]
@@ -32,14 +33,13 @@ def quat_xyzw_to_matrix(q: np.ndarray) -> np.ndarray:
 def rpy_to_matrix_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """R = Rz(yaw) Ry(pitch) Rx(roll) (3, 3) from roll, pitch, yaw [rad]."""
     roll, pitch, yaw = float(roll), float(pitch), float(yaw)
-    cr, sr, cp, sp, cy, sy = (
-        math.cos(roll),
-        math.sin(roll),
-        math.cos(pitch),
-        math.sin(pitch),
-        math.cos(yaw),
-        math.sin(yaw),
+    return rpy_matrix_from_sincos(
+        math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
     )
+
+
+def rpy_matrix_from_sincos(cr: float, sr: float, cp: float, sp: float, cy: float, sy: float) -> np.ndarray:
+    """:func:`rpy_to_matrix_zyx` from the cosines and sines of roll, pitch and yaw (for callers that have them)."""
     return np.array(
         [
             [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],

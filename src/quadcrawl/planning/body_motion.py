@@ -18,6 +18,7 @@ import numpy as np
 
 from quadcrawl.estimation.terrain_plane import PlaneFit
 from quadcrawl.mathx.quintic import Quintic
+from quadcrawl.mathx.rotations import rpy_matrix_from_sincos
 
 __all__ = [
     "BodyMotion",
@@ -82,10 +83,8 @@ def robot_height(feet_stance: np.ndarray, com: np.ndarray, normal: np.ndarray) -
 def com_target_on_slope(proj_xy: np.ndarray, plane: PlaneFit, height: float) -> np.ndarray:
     """Eq. (2): CoM target (3,) [m] above the projected target ``proj_xy`` (2,): the point of the terrain
     plane under it, raised by h_r / cos(alpha) along e_z, alpha the angle between e_z and n_t."""
-    n, p0 = plane.normal, plane.point
-    # z of the plane at proj_xy: n . (x - p0) = 0
-    z_plane = p0[2] - (n[0] * (proj_xy[0] - p0[0]) + n[1] * (proj_xy[1] - p0[1])) / n[2]
-    cos_alpha = n[2]  # eq. (2): cos(alpha) = e_z^T n_t
+    z_plane = plane.height_at(float(proj_xy[0]), float(proj_xy[1]))
+    cos_alpha = float(plane.normal[2])  # eq. (2): cos(alpha) = e_z^T n_t
     return np.array([proj_xy[0], proj_xy[1], z_plane + height / cos_alpha])
 
 
@@ -172,13 +171,7 @@ class BodyMotion:
         cr, sr = math.cos(roll), math.sin(roll)
         cp, sp = math.cos(pitch), math.sin(pitch)
         cy, sy = math.cos(yaw), math.sin(yaw)
-        R = np.array(  # = rpy_to_matrix_zyx(roll, pitch, yaw): Rz(yaw) Ry(pitch) Rx(roll)
-            [
-                [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                [-sp, cp * sr, cp * cr],
-            ]
-        )
+        R = rpy_matrix_from_sincos(cr, sr, cp, sp, cy, sy)  # Rz(yaw) Ry(pitch) Rx(roll)
         w, wd = _omega_and_omega_dot(cp, sp, cy, sy, ed, edd)
         return np.array(c), np.array(cd), np.array(cdd), R, np.array(w), np.array(wd)
 

@@ -54,6 +54,18 @@ class CrawlStateMachine:
         self.phase = Phase.IDLE if idle else Phase.MOVE_BODY
         self.phase_start = t
         self.index = 0  # position in the sequence of the next (or current) swing leg
+        self._held: float | None = None  # [s] duration of the active body motion when it keeps its own
+
+    def hold_phase(self, duration: float) -> None:
+        """The active body motion lasts ``duration`` [s] from its start, whatever ``t_move_body`` says (a time
+        rescheduling refused late in the phase: it finishes as planned); the next phases take ``t_move_body``
+        again."""
+        self._held = duration
+
+    @property
+    def move_body_time(self) -> float:
+        """[s] duration of the active (or next) body motion."""
+        return self.t_move_body if self._held is None else self._held
 
     @property
     def swing_leg(self) -> int:
@@ -65,6 +77,7 @@ class CrawlStateMachine:
         return t - self.phase_start
 
     def _go(self, t: float, to: Phase, leg: int) -> Transition:
+        self._held = None
         self.phase = to
         self.phase_start = t
         return Transition(t, to, leg)
@@ -79,7 +92,7 @@ class CrawlStateMachine:
             if moving:
                 return [self._go(t, Phase.MOVE_BODY, self.swing_leg)]
         elif self.phase is Phase.MOVE_BODY:
-            if dt >= self.t_move_body:
+            if dt >= self.move_body_time:
                 return [self._go(t, Phase.UNLOAD, self.swing_leg)]
         elif self.phase is Phase.UNLOAD:
             if dt >= ramp:

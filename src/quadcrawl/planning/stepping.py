@@ -14,6 +14,7 @@ slope A G = 2 Delta L^tr / (pi v_tr) at zero speed and A atan(G v_tr) at v_tr, a
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,7 @@ __all__ = [
     "cycle_time",
     "default_step",
     "default_step_about_hip",
+    "blind_foothold",
     "foothold_in_horizontal",
     "heading_step_at_hip",
     "phase_durations",
@@ -249,3 +251,27 @@ def foothold_in_horizontal(
     off = stance_offset_for_hip(hip_pos_in_h, params)
     dL = step_about_foot(L_bar, off, hip_pos_in_h, foot_pos_in_h)
     return np.asarray(foot_pos_in_h, dtype=float)[:2] + dL
+
+
+def blind_foothold(
+    plan: StepPlan,
+    step_fraction: float,
+    hip_pos_in_h: np.ndarray,
+    foot_liftoff_in_h: np.ndarray,
+    rise_along_plane: Callable[[float, float], float],
+    params: SteppingParams,
+) -> np.ndarray:
+    """The blind foothold (3,) [m] in H of a leg lifting off at ``foot_liftoff_in_h`` (3,): eqs. (10)-(12) for
+    XY, with the default step scaled by ``step_fraction`` (k; the paper's eq. (12) reads k = 1), and eq. (13)
+    for Z: the step is taken *along* the terrain plane from the lift-off foot, so the foothold's height is the
+    lift-off foot's plus the plane's rise over the step (``rise_along_plane(dx, dy)`` [m]), not the plane's
+    own height there (the plane does not pass through a foot on a pallet).
+
+    H's X and Y are horizontal; ``hip_pos_in_h`` (3,) [m] and the lift-off foot are from H's origin.
+    """
+    k = float(step_fraction)
+    xy = foothold_in_horizontal(k * plan.step_xy, k * plan.heading_step, hip_pos_in_h, foot_liftoff_in_h, params)
+    foot = np.asarray(foot_liftoff_in_h, dtype=float)
+    dx, dy = float(xy[0] - foot[0]), float(xy[1] - foot[1])
+    return np.array([xy[0], xy[1], foot[2] + rise_along_plane(dx, dy)])  # eq. (13): x_lo + p(T_sw)
+

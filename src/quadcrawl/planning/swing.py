@@ -12,8 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from quadcrawl.mathx.quintic import Quintic, SwingZProfile, swing_z_two_pieces
+from quadcrawl.reflexes.step_reflex import retraction_angle
 
-__all__ = ["SwingTrajectory"]
+__all__ = ["StepReflexTrajectory", "SwingTrajectory"]
 
 
 class SwingTrajectory:
@@ -112,3 +113,54 @@ class SwingTrajectory:
         self.z = SwingZProfile(rise, fall)
         self.duration = duration_new
         return True
+
+
+class StepReflexTrajectory:
+    """The step reflex's foot motion (Section V-C, eqs. 22-23; detection in
+    :mod:`quadcrawl.reflexes.step_reflex`) from the impact point ``foot_now`` (3,) [m]: back and up by (-r_x, +r_z) in
+    the swing frame (the direction alpha_rfx) over 40 % of T_rfx, then a swing over the obstacle to the
+    original ``foot_target`` in the remaining 60 %, staying high until most of it is done (and the searching
+    motion after it). Same interface as
+    :class:`~quadcrawl.planning.swing.SwingTrajectory` (``reference``, ``touchdown_allowed``)."""
+
+    def __init__(
+        self,
+        foot_now: np.ndarray,
+        foot_target: np.ndarray,
+        R_WS: np.ndarray,
+        r_x: float,
+        r_z: float,
+        t_reflex: float,
+        search_speed: float,
+    ) -> None:
+        self.R = np.array(R_WS, dtype=float)
+        self.alpha = retraction_angle(r_x, r_z)
+        self.p_up = np.asarray(foot_now, dtype=float) + self.R @ np.array([-max(r_x, 0.0), 0.0, r_z])
+        self.t_retract = 0.4 * t_reflex
+        self.retract = Quintic.rest_to_rest(np.asarray(foot_now, dtype=float), self.p_up, self.t_retract)
+        # Over the obstacle: the foot keeps its height while most of the step is done (apex late, at 75 %,
+        # where the quintic has covered ~90 % of the way) and only then comes down to the foothold.
+        self.forward = SwingTrajectory(
+            self.p_up, foot_target, R_WS, t_reflex - self.t_retract, 0.03, 0.75, search_speed
+        )
+        self.p_tg = self.forward.p_tg
+        self.duration = t_reflex
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(foot position (3,), velocity (3,), searching) at reflex time t [s]."""
+        if t < self.t_retract:
+            p, v, _ = self.retract.eval(t)
+            return p, v, False
+        return self.forward.reference(t - self.t_retract)
+
+    def touchdown_allowed(self, t: float, fraction: float) -> bool:
+        """Haptic touchdown only in the forward part, after ``fraction`` of it."""
+        return t >= self.t_retract + fraction * self.forward.duration
+
+    def swing_up(self, t: float) -> bool:
+        """No second reflex while one is running."""
+        return False
+
+    def reschedule(self, t_now: float, duration_new: float) -> bool:
+        """A running reflex is not rescheduled."""
+        return False

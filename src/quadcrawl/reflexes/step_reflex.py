@@ -6,16 +6,23 @@ Detection (ours, the paper gives the cone only): the swing foot's estimated GRF 
 inside a cone of half-angle ``cone_deg`` around the swing frame's backward axis (a force that opposes the
 swing), and the foot lags its reference by more than ``lag_m`` along the swing X axis (so the leg's own
 acceleration, which also shows in the torque-based GRF estimate, is not taken for an impact).
+
+Missed reflex (V-C): an impact detected in swing-down does not trigger the reflex then; it is scheduled for
+the beginning of that leg's next swing, which then starts with the retraction (r_x = 0: straight up by r_z).
+The reflex's own motion (:class:`~quadcrawl.planning.swing.StepReflexTrajectory`) is the planner's.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from quadcrawl.mathx.quintic import Quintic
-from quadcrawl.planning.swing import SwingTrajectory
+import logging
 
-__all__ = ["StepReflexTrajectory", "frontal_impact", "retraction_angle"]
+from quadcrawl.config import StepReflexParams
+
+__all__ = ["StepReflex", "frontal_impact", "retraction_angle"]
+
+log = logging.getLogger(__name__)
 
 
 def frontal_impact(
@@ -53,51 +60,56 @@ def retraction_angle(r_x: float, r_z: float) -> float:
     return float(np.arctan2(r_z, r_x))
 
 
-class StepReflexTrajectory:
-    """The reflex's foot motion from the impact point ``foot_now`` (3,) [m]: back and up by (-r_x, +r_z) in
-    the swing frame (the direction alpha_rfx) over 40 % of T_rfx, then a swing over the obstacle to the
-    original ``foot_target`` in the remaining 60 %, staying high until most of it is done (and the searching
-    motion after it). Same interface as
-    :class:`~quadcrawl.planning.swing.SwingTrajectory` (``reference``, ``touchdown_allowed``)."""
+class StepReflex:
+    """Impact detection during the swing and the missed reflexes scheduled per leg (Section V-C).
 
-    def __init__(
+    ``count`` is the number of reflexes started (immediate or scheduled), for the metrics.
+    """
+
+    def __init__(self, params: StepReflexParams) -> None:
+        self.params = params
+        self.reset()
+
+    def reset(self) -> None:
+        """No reflex scheduled, none counted."""
+        self.pending = [False] * 4  # reflexes missed in swing-down, done at the leg's next swing
+        self.count = 0
+
+    def check(
         self,
-        foot_now: np.ndarray,
-        foot_target: np.ndarray,
+        leg: int,
+        swing_up: bool,
+        grf: np.ndarray,
         R_WS: np.ndarray,
-        r_x: float,
-        r_z: float,
-        t_reflex: float,
-        search_speed: float,
-    ) -> None:
-        self.R = np.array(R_WS, dtype=float)
-        self.alpha = retraction_angle(r_x, r_z)
-        self.p_up = np.asarray(foot_now, dtype=float) + self.R @ np.array([-max(r_x, 0.0), 0.0, r_z])
-        self.t_retract = 0.4 * t_reflex
-        self.retract = Quintic.rest_to_rest(np.asarray(foot_now, dtype=float), self.p_up, self.t_retract)
-        # Over the obstacle: the foot keeps its height while most of the step is done (apex late, at 75 %,
-        # where the quintic has covered ~90 % of the way) and only then comes down to the foothold.
-        self.forward = SwingTrajectory(
-            self.p_up, foot_target, R_WS, t_reflex - self.t_retract, 0.03, 0.75, search_speed
-        )
-        self.p_tg = self.forward.p_tg
-        self.duration = t_reflex
+        foot_pos: np.ndarray,
+        foot_ref: np.ndarray,
+        foot_vel: np.ndarray,
+        foot_ref_vel: np.ndarray,
+    ) -> bool:
+        """Whether the swing foot of ``leg`` hit an obstacle in front while rising (start the reflex now); an
+        impact in swing-down schedules the reflex for the leg's next swing instead (and returns False)."""
+        p = self.params
+        if not p.enabled:
+            return False
+        # In swing-down a touchdown's friction also pushes the foot back; only a force close to horizontal
+        # (a riser hit: half the cone) counts as a missed reflex there.
+        cone = p.cone_deg if swing_up else 0.5 * p.cone_deg
+        hit = frontal_impact(grf, R_WS, foot_pos, foot_ref, p.threshold_n, cone, p.lag_m, foot_vel, foot_ref_vel)
+        if hit and not swing_up:
+            if not self.pending[leg]:
+                log.debug("missed step reflex on leg %d: scheduled for its next swing", leg)
+            self.pending[leg] = True
+            return False
+        return hit
 
-    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, bool]:
-        """(foot position (3,), velocity (3,), searching) at reflex time t [s]."""
-        if t < self.t_retract:
-            p, v, _ = self.retract.eval(t)
-            return p, v, False
-        return self.forward.reference(t - self.t_retract)
+    def take_pending(self, leg: int) -> bool:
+        """Whether a missed reflex of ``leg`` is due at this swing's start (and clear it)."""
+        due = self.params.enabled and self.pending[leg]
+        self.pending[leg] = False
+        return due
 
-    def touchdown_allowed(self, t: float, fraction: float) -> bool:
-        """Haptic touchdown only in the forward part, after ``fraction`` of it."""
-        return t >= self.t_retract + fraction * self.forward.duration
+    def started(self, leg: int, t: float) -> None:
+        """Count a reflex started on ``leg`` at time t [s]."""
+        self.count += 1
+        log.debug("step reflex on leg %d at t=%.2f", leg, t)
 
-    def swing_up(self, t: float) -> bool:
-        """No second reflex while one is running."""
-        return False
-
-    def reschedule(self, t_now: float, duration_new: float) -> bool:
-        """A running reflex is not rescheduled."""
-        return False

@@ -1,0 +1,195 @@
+"""The crawl planner on synthetic state histories: the step reflex every time it is due (V-C), the missed reflex
+scheduled for the leg's next swing, the durations after a refused time rescheduling (IV-D), and the blind
+foothold's height by eq. (13). Each of these failed on 6b3c848."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quadcrawl.config import ControllerParams
+from quadcrawl.interface import Command, PlannerOutput, RobotState
+from quadcrawl.planning.crawl import CrawlPlanner
+from quadcrawl.planning.state_machine import Phase
+from quadcrawl.planning.stepping import default_step, phase_durations
+from quadcrawl.planning.swing import StepReflexTrajectory, SwingTrajectory
+
+LF, RF, LH, RH = range(4)
+HIPS = np.array([[0.37, 0.21, 0.0], [0.37, -0.21, 0.0], [-0.37, 0.21, 0.0], [-0.37, -0.21, 0.0]])
+FEET0 = np.array([[0.37, 0.33, 0.0], [0.37, -0.33, 0.0], [-0.37, 0.33, 0.0], [-0.37, -0.33, 0.0]])
+COM0 = np.array([0.0, 0.0, 0.52])
+DT = 1.0 / 250.0  # the trunk controller's period [s]
+WEIGHT_N = 200.0  # [N] vertical force on each stance foot
+
+
+def _state(t: float, feet: np.ndarray, feet_vel: np.ndarray, grf: np.ndarray, com: np.ndarray) -> RobotState:
+    """A RobotState with the trunk level at ``com`` and every foot reported in contact."""
+    return RobotState(
+        t=t,
+        base_pos=com.copy(),
+        R_WB=np.eye(3),
+        omega=np.zeros(3),
+        com=com.copy(),
+        com_vel=np.zeros(3),
+        feet_pos=feet.copy(),
+        J=np.tile(np.eye(3), (4, 1, 1)),
+        gravity_joints=np.zeros(12),
+        grf=grf.copy(),
+        contacts=np.ones(4, dtype=bool),
+        q=np.zeros(12),
+        qd=np.zeros(12),
+        feet_vel=feet_vel.copy(),
+    )
+
+
+class SyntheticCrawl:
+    """The planner in a loop where the trunk follows its CoM reference and the swing foot its reference, except
+    where ``impact(planner, leg, ts)`` says the foot is blocked by an obstacle in front: then the foot makes no
+    headway, scrapes up the riser at 0.35 m/s (too fast for a touchdown) and feels a force pushing it back."""
+
+    def __init__(self, params: ControllerParams | None = None, feet: np.ndarray = FEET0) -> None:
+        self.planner = CrawlPlanner(params or ControllerParams(), HIPS)
+        self.feet = np.array(feet, dtype=float)
+        self.planner.reset(COM0, 0.0, self.feet)
+        self.com = COM0.copy()
+        self.vel = np.zeros((4, 3))
+        self.t = 0.0
+        self.out: PlannerOutput | None = None
+        self.liftoffs: list[tuple[float, int, object]] = []  # (t, leg, swing) at every lift-off
+        self.impacts = 0  # ticks on which a foot was blocked
+
+    def run(self, until_t: float, command: Command, impact=None) -> None:
+        while self.t < until_t:
+            grf = np.tile([0.0, 0.0, WEIGHT_N], (4, 1))
+            pl = self.planner
+            blocked = None
+            if pl.phase is Phase.SWING and pl.swing is not None and impact is not None:
+                leg = pl.sm.swing_leg
+                if impact(pl, leg, self.t - pl.swing_t0):
+                    blocked = leg
+                    self.vel[leg] = [0.0, 0.0, 0.35]
+                    grf[leg] = [-150.0, 0.0, 0.0]  # straight back: the riser pushes on the foot
+                    self.impacts += 1
+            swing_before = pl.swing
+            self.out = pl.update(self.t, _state(self.t, self.feet, self.vel, grf, self.com), command)
+            if swing_before is None and pl.swing is not None:
+                self.liftoffs.append((self.t, pl.sm.swing_leg, pl.swing))
+            # the world: the trunk follows its reference, free feet follow theirs, blocked feet stay
+            self.com = self.out.trunk.com_pos.copy()
+            if blocked is not None:
+                self.feet[blocked] += self.vel[blocked] * DT
+            self.vel[:] = 0.0
+            if pl.phase is Phase.SWING and pl.sm.swing_leg != blocked:
+                leg = pl.sm.swing_leg
+                self.feet[leg] = self.out.feet_pos[leg]
+                self.vel[leg] = self.out.feet_vel[leg]
+            self.t += DT
+
+
+def _in_swing_up(pl: CrawlPlanner, leg: int, ts: float) -> bool:
+    """A riser in front of the rising foot: blocked from 30 % to 45 % of a nominal swing (before the apex)."""
+    sw = pl.swing
+    return isinstance(sw, SwingTrajectory) and 0.3 * sw.duration <= ts <= 0.45 * sw.duration
+
+
+def test_the_step_reflex_fires_at_every_impact_in_swing_up() -> None:
+    """Every swing hits an obstacle while rising: every swing gets its reflex (6b3c848: only the first)."""
+    crawl = SyntheticCrawl()
+    crawl.run(20.0, Command(0.1), impact=_in_swing_up)
+    swings = crawl.planner.touchdowns
+    assert swings >= 16
+    # each impact answered: the reflex replaced the swing (no second one in the reflex itself)
+    assert crawl.planner.reflexes["step"] >= swings - 1
+    assert crawl.planner.status.reflexes["step"] == crawl.planner.reflexes["step"]
+
+
+def test_a_missed_reflex_is_done_at_the_legs_next_swing() -> None:
+    """An impact in swing-down (the foot runs into a riser just before touchdown) is not answered at once; the
+    leg's next swing starts with the reflex: straight up by r_z from the lift-off foot (V-C)."""
+    params = ControllerParams()
+    crawl = SyntheticCrawl(params)
+
+    def rf_first_swing_down(pl: CrawlPlanner, leg: int, ts: float) -> bool:
+        first_rf = sum(1 for _, lg, _ in crawl.liftoffs if lg == RF) == 1
+        return leg == RF and first_rf and 0.6 * pl.swing.duration <= ts < 0.6 * pl.swing.duration + 12 * DT
+
+    crawl.run(12.0, Command(0.1), impact=rf_first_swing_down)
+    assert crawl.impacts > 0, "RF never swung"
+    pl = crawl.planner
+    assert pl.step_reflex.count >= 1
+    reflex_liftoffs = [(t, leg, sw) for t, leg, sw in crawl.liftoffs if isinstance(sw, StepReflexTrajectory)]
+    assert reflex_liftoffs and reflex_liftoffs[0][1] == RF
+    # the scheduled reflex starts at the lift-off foot and retracts by r_z along the swing frame's Z (r_x = 0)
+    sw = reflex_liftoffs[0][2]
+    p_start, _, _ = sw.reference(0.0)
+    np.testing.assert_allclose(sw.p_up - p_start, params.step_reflex.height_m * sw.R[:, 2], atol=1e-12)
+    # and it was RF's first swing after the missed impact: the swings of RF are the normal one, then the reflex
+    rf_swings = [sw for _, leg, sw in crawl.liftoffs if leg == RF]
+    assert isinstance(rf_swings[0], SwingTrajectory) and isinstance(rf_swings[1], StepReflexTrajectory)
+
+
+def _durations(v: float, params: ControllerParams) -> tuple[float, float]:
+    plan = default_step(np.array([v, 0.0]), 0.0, params.stepping)
+    return phase_durations(plan.cycle_time / 4.0, params.stepping)
+
+
+@pytest.mark.parametrize("late_phase", [Phase.MOVE_BODY, Phase.SWING])
+def test_a_refused_rescheduling_leaves_the_later_phases_the_new_timing(late_phase: Phase) -> None:
+    """A set-point change too late in a phase to reschedule it (here a faster one, whose shorter phase would
+    already be nearly over): that phase finishes as planned, every later phase takes the new set-point's
+    durations (6b3c848 wrote the old ones back and kept them until the next change)."""
+    params = ControllerParams()
+    v_old, v_new = 0.05, 0.1
+    T_mb_old, T_sw_old = _durations(v_old, params)
+    T_mb_new, T_sw_new = _durations(v_new, params)
+    assert T_mb_old - T_mb_new > 0.1 and T_sw_old - T_sw_new > 0.05
+    crawl = SyntheticCrawl(params)
+    pl = crawl.planner
+    crawl.run(3.0, Command(v_old))
+    for _ in range(5000):  # on to the late part of the chosen phase
+        if pl.phase is late_phase and _late(pl, crawl.t, T_mb_new, T_sw_new):
+            break
+        crawl.run(crawl.t + DT / 2, Command(v_old))
+    else:
+        pytest.fail(f"never late in {late_phase}")
+    t_change, n_before = crawl.t, pl.reschedules
+    crawl.run(crawl.t + 8.0, Command(v_new))
+    assert pl.reschedules == n_before  # refused
+    trans = pl.transitions
+    starts = [k for k, tr in enumerate(trans) if tr.to is Phase.MOVE_BODY and tr.t > t_change]
+    mb = [next(tr.t for tr in trans[k + 1 :] if tr.to is Phase.UNLOAD) - trans[k].t for k in starts[:-1]]
+    assert len(mb) >= 3
+    np.testing.assert_allclose(mb, T_mb_new, atol=1.5 * DT)
+    swings = [sw for t, _, sw in crawl.liftoffs if t > t_change]
+    assert len(swings) >= 3
+    np.testing.assert_allclose([sw.duration for sw in swings], T_sw_new, atol=1e-9)
+
+
+def _late(pl: CrawlPlanner, t: float, T_mb_new: float, T_sw_new: float) -> bool:
+    """Too late in the active phase for the new durations: past 0.6 T_mb_new / 0.8 T_sw_new, not yet over."""
+    if pl.phase is Phase.MOVE_BODY:
+        tb = t - pl.body_t0
+        return 0.6 * T_mb_new <= tb < pl.body.com.duration - 2 * DT
+    ts = t - pl.swing_t0
+    return pl.swing is not None and 0.8 * T_sw_new < ts < pl.swing.duration - 4 * DT
+
+
+def test_the_blind_foothold_is_a_step_along_the_plane_from_the_liftoff_foot() -> None:
+    """RH stands on a 10 cm pallet: the terrain plane passes between the pallet's top and the ground (h/4 above
+    the ground feet on average, Section VI-C). RH's target is a step along that plane from the lift-off foot
+    (eq. 13), near the pallet's top, not on the plane far below it (6b3c848)."""
+    h = 0.10
+    feet = FEET0.copy()
+    feet[RH, 2] = h
+    crawl = SyntheticCrawl(ControllerParams(), feet)
+    while not crawl.liftoffs:
+        crawl.run(crawl.t + DT / 2, Command(0.1))
+    t, leg, sw = crawl.liftoffs[0]
+    assert leg == RH
+    plane = crawl.planner.plane
+    assert sw.p_lo[2] == pytest.approx(h)
+    d = sw.p_tg - sw.p_lo
+    assert np.hypot(d[0], d[1]) > 0.1  # a real step
+    assert sw.p_tg[2] == pytest.approx(sw.p_lo[2] + plane.rise_along(d[0], d[1]), abs=1e-9)
+    assert abs(sw.p_tg[2] - h) < 0.03
+    assert sw.p_tg[2] - plane.height_at(sw.p_tg[0], sw.p_tg[1]) > 0.02  # 6b3c848 put it on the plane
