@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from quadcrawl.config import ControllerParams
+from quadcrawl.config import ControllerParams, SlipParams
 from quadcrawl.estimation.terrain_plane import terrain_frame
 from quadcrawl.interface import Command, RobotState
 from quadcrawl.planning.crawl import CrawlPlanner
@@ -170,8 +170,8 @@ def test_slip_sets_the_sliding_foots_cone_until_its_touchdown() -> None:
     controller gets that foot's normal estimated from the sliding (the slope's, the plane says vertical) and
     mu from the same cone, the other feet keep the plane's; the foot swings with the plane's normal again and
     after its touchdown both are back to the defaults."""
-    params = ControllerParams(slip_detection=True, slip_estimate_normal=True)
-    mu_true = 0.78  # 0.8 x 0.78 = 0.62: above the slip_mu_min floor
+    params = ControllerParams(slip=SlipParams(enabled=True, estimate_normal=True))
+    mu_true = 0.78  # 0.8 x 0.78 = 0.62: above the slip.mu_min floor
     planner, history = _crawl_with_a_sliding_foot(params, RH, (10, 30), 0.4, mu_true)
     assert planner.reflexes["slip"] == 1
     assert history[5][0] is Phase.MOVE_BODY and history[40][0] is Phase.MOVE_BODY
@@ -179,7 +179,7 @@ def test_slip_sets_the_sliding_foots_cone_until_its_touchdown() -> None:
     np.testing.assert_allclose(out.normals[RH], N_SLOPE, atol=1e-9)
     for leg in (0, 1, 2):
         np.testing.assert_allclose(out.normals[leg], [0.0, 0.0, 1.0], atol=1e-12)  # the plane through FEET0
-    assert out.mu[RH] == pytest.approx(params.slip_mu_factor * mu_true)
+    assert out.mu[RH] == pytest.approx(params.slip.mu_factor * mu_true)
     np.testing.assert_allclose(out.mu[:RH], params.friction_mu)
     # the override holds through the unload ramp; the swinging foot gets the plane's normal
     unload = [o for ph, sw, o in history if ph is Phase.UNLOAD and sw == RH]
@@ -197,36 +197,36 @@ def test_slip_sets_the_sliding_foots_cone_until_its_touchdown() -> None:
 
 
 def test_slip_without_the_normal_estimate_takes_mu_about_the_plane() -> None:
-    """``slip_estimate_normal = false``: every foot keeps the plane's normal, and mu is the GRF's
+    """``slip.estimate_normal = false``: every foot keeps the plane's normal, and mu is the GRF's
     tangential/normal ratio about it (the cone the trunk controller uses), scaled and floored."""
-    params = ControllerParams(slip_detection=True, slip_estimate_normal=False)
+    params = ControllerParams(slip=SlipParams(enabled=True, estimate_normal=False))
     planner, history = _crawl_with_a_sliding_foot(params, RH, (10, 30), 0.4, 0.7)
     assert planner.reflexes["slip"] == 1
     out = history[40][2]
     np.testing.assert_allclose(out.normals, np.tile([0.0, 0.0, 1.0], (4, 1)), atol=1e-12)
     f = 200.0 * N_SLOPE - 0.7 * 200.0 * DOWNHILL
     assert estimate_friction(f, out.normals[RH], 0.0, 10.0) < 0.5 * 0.7  # about the vertical: much less than 0.7
-    ratio = estimate_friction(f, out.normals[RH], params.slip_mu_min, params.friction_mu)
-    assert out.mu[RH] == pytest.approx(max(params.slip_mu_factor * ratio, params.slip_mu_min))
+    ratio = estimate_friction(f, out.normals[RH], params.slip.mu_min, params.friction_mu)
+    assert out.mu[RH] == pytest.approx(max(params.slip.mu_factor * ratio, params.slip.mu_min))
 
 
 @pytest.mark.parametrize(
     ("slide_ticks", "speed", "why"),
     [
-        ((10, 13), 0.5, "a 12 ms bounce: shorter than slip_ticks"),
-        ((10, 20), 0.3, "a 1.2 cm stick-slip chatter: less than slip_min_slide_m"),
-        ((10, 30), 0.2, "slower than slip_speed_mps"),
+        ((10, 13), 0.5, "a 12 ms bounce: shorter than slip.ticks"),
+        ((10, 20), 0.3, "a 1.2 cm stick-slip chatter: less than slip.min_slide_m"),
+        ((10, 30), 0.2, "slower than slip.speed_mps"),
     ],
 )
 def test_no_slip_for_bounces_chatter_or_creep(slide_ticks, speed, why) -> None:
-    params = ControllerParams(slip_detection=True, slip_estimate_normal=True)
+    params = ControllerParams(slip=SlipParams(enabled=True, estimate_normal=True))
     planner, history = _crawl_with_a_sliding_foot(params, RH, slide_ticks, speed, 0.7)
     assert planner.reflexes["slip"] == 0, why
     assert all(np.allclose(o.normals, o.normals[0]) and np.allclose(o.mu, params.friction_mu) for _, _, o in history)
 
 
 def test_slip_detection_off_changes_nothing() -> None:
-    params = ControllerParams(slip_detection=False, slip_estimate_normal=True)
+    params = ControllerParams(slip=SlipParams(enabled=False, estimate_normal=True))
     planner, history = _crawl_with_a_sliding_foot(params, RH, (10, 30), 0.4, 0.7)
     assert planner.reflexes["slip"] == 0
     assert all(np.allclose(o.mu, params.friction_mu) for _, _, o in history)

@@ -383,7 +383,12 @@ def test_overrides() -> None:
     assert (s.seed, s.duration_s, s.perception.mode) == (7, 30.0, "vision")
     assert s.command.vx == 0.2 and s.goal.x_m == 4.0 and s.sensors.base_pos_noise_std_m == 0.01
     assert s.sensors.foot_force_sensors is True and s.start.position == (1.0, 2.0) and s.name == "renamed"
-    assert dict(s.controller) == {"kp_joint": 300, "terrain_estimator": "smart", "label": "two words"}
+    # the old flat key lands in its nested place (quadcrawl.config.canonical_key)
+    assert scenario_to_dict(s)["controller"] == {
+        "kp_joint": 300,
+        "terrain": {"estimator": "smart"},
+        "label": "two words",
+    }
     assert base.seed == 0 and base.command.vx == 0.0  # the original is untouched
     # A later --set wins over the keyword options.
     assert apply_overrides(base, duration_s=5, sets=["duration_s=8"]).duration_s == 8.0

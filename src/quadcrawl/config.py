@@ -1,26 +1,95 @@
-"""Controller parameters: one frozen dataclass with HyQ-practice defaults, overridable from a scenario's
-``controller`` table (or ``--set controller.NAME=VALUE``) and checked when built."""
+"""Controller parameters: frozen schema dataclasses (quadcrawl.schema) with HyQ-practice defaults, overridable
+from a scenario's ``controller`` table (or ``--set controller.NAME=VALUE``) and checked when built.
+
+:class:`ControllerParams` keeps the trunk controller's and the crawl's own tunables flat and nests the
+parameters of each part of the planner: ``stepping`` (eqs. 5-12), ``terrain`` (the terrain estimator),
+``touchdown`` (haptic touchdown and searching), ``step_reflex``, ``height_reflex`` and ``slip``. In a table
+a nested group is a nested table (``controller = { slip = { speed_mps = 0.3 } }``); a few old flat keys
+still work as aliases (``step_reflex = false``, ``terrain_estimator = "vertical"``, every stepping field
+flat, e.g. ``step_height_m = 0.14``), the other old flat keys fail naming their new place.
+"""
 
 from __future__ import annotations
 
-import dataclasses
-import types
-import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from quadcrawl.errors import ConfigError
-from quadcrawl.estimation.terrain_smart import SmartTerrainParams
-from quadcrawl.planning.stepping import SteppingParams
+from quadcrawl.schema import ErrorFactory, Schema, describe_value, from_table, param, same_as, to_dict
 
-__all__ = ["ControllerParams", "SIM_DT"]
+__all__ = [
+    "HYQ_STEPPING",
+    "ControllerParams",
+    "HeightReflexParams",
+    "SIM_DT",
+    "SlipParams",
+    "SmartTerrainParams",
+    "StepReflexParams",
+    "SteppingParams",
+    "TerrainParams",
+    "TouchdownParams",
+    "canonical_key",
+    "canonical_table",
+]
 
 SIM_DT = 0.001  # [s] simulator and joint-impedance period (1 kHz)
 
 Vec3 = tuple[float, float, float]
 
 LEG_NAMES = ("LF", "RF", "LH", "RH")
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Parts' own parameters
+# ----------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SteppingParams(Schema, path="controller.stepping"):
+    """Parameters of the heuristic stepping (Section IV-A). Defaults are ours (the paper gives none)."""
+
+    step_length_max_x_m: float = param(0.30, unit="m", gt=0.0, doc="Delta L^max_x0, eq. (6)")
+    step_length_transition_x_m: float = param(0.15, unit="m", gt=0.0, doc="Delta L^tr_x0, eq. (7)")
+    transition_speed_x_mps: float = param(0.05, unit="m/s", gt=0.0, doc="v_tr for X, eq. (7)")
+    step_length_max_y_m: float = param(0.12, unit="m", gt=0.0, doc="Delta L^max_y0")
+    step_length_transition_y_m: float = param(0.06, unit="m", gt=0.0, doc="Delta L^tr_y0")
+    transition_speed_y_mps: float = param(0.02, unit="m/s", gt=0.0, doc="v_tr for Y")
+    heading_step_max_rad: float = param(0.30, unit="rad", gt=0.0, doc="Delta H^max_0")
+    heading_step_transition_rad: float = param(0.15, unit="rad", gt=0.0, doc="Delta H^tr_0")
+    transition_yaw_rate_radps: float = param(0.05, unit="rad/s", gt=0.0, doc="psi_dot_tr")
+    duty_factor: float = param(0.75, gt=0.0, lt=1.0, doc="D: T_mb = (T_cycle - T_lu) D (Section IV-A)")
+    load_unload_time_s: float = param(0.2, unit="s", ge=0.0, doc="T_lu, cumulative load + unload time per cycle")
+    cycle_time_min_s: float = param(
+        0.8, unit="s", gt=0.0, doc="ours: floor of T_cycle so T_sw, T_mb stay positive at high speed"
+    )
+    stance_offset_x_m: float = param(
+        0.0, unit="m", doc="off_x of eq. (12), positive = away from the base (longer stance)"
+    )
+    stance_offset_y_m: float = param(0.05, unit="m", doc="off_y of eq. (12), positive = outward (wider stance)")
+    apex_ratio: float = param(0.5, gt=0.0, lt=1.0, doc="chi: the swing apex at T_sw chi (Section IV-A)")
+    step_height_m: float = param(0.10, unit="m", gt=0.0, doc="s Delta L_z, swing apex height above lift-off")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.cycle_time_min_s <= self.load_unload_time_s:
+            self.fail(
+                "cycle_time_min_s",
+                f"must exceed load_unload_time_s ({self.load_unload_time_s:g}), got {self.cycle_time_min_s:g}",
+            )
+        for axis, tr, mx in (
+            ("x", self.step_length_transition_x_m, self.step_length_max_x_m),
+            ("y", self.step_length_transition_y_m, self.step_length_max_y_m),
+        ):
+            if tr > mx:
+                self.fail(
+                    f"step_length_transition_{axis}_m", f"must not exceed step_length_max_{axis}_m ({mx:g}), got {tr:g}"
+                )
+        if self.heading_step_transition_rad > self.heading_step_max_rad:
+            self.fail(
+                "heading_step_transition_rad",
+                f"must not exceed heading_step_max_rad ({self.heading_step_max_rad:g}), "
+                f"got {self.heading_step_transition_rad:g}",
+            )
+
 
 # HyQ's crawl: the paper gives no numbers; these give a crawl of about 0.1 m/s with steps of ~0.33 m
 # (eq. 8 in its sub-linear part), 0.2 m sideways steps at 0.05 m/s and 0.34 rad heading steps at 0.08 rad/s.
@@ -45,142 +114,175 @@ HYQ_STEPPING = SteppingParams(
 
 
 @dataclass(frozen=True)
-class ControllerParams:
-    """Every tunable of the controller. Units in the field comments; paper defaults where it gives them."""
+class SmartTerrainParams(Schema):
+    """Parameters of the rough-terrain correction of the terrain plane (Section VI-C/D)."""
 
-    trunk_rate_hz: float = 250.0  # [Hz] planner and trunk controller rate (joint impedance runs at 1 kHz)
-    kp_joint: float = 400.0  # [Nm/rad] joint impedance stiffness
-    kd_joint: float = 6.0  # [Nms/rad] joint impedance damping
-    kp_com: Vec3 = (2000.0, 2000.0, 2000.0)  # [N/m] virtual-model CoM stiffness (x, y, z, world)
-    kd_com: Vec3 = (200.0, 200.0, 200.0)  # [Ns/m] virtual-model CoM damping
-    kp_ori: Vec3 = (1000.0, 1000.0, 1000.0)  # [Nm/rad] virtual-model orientation stiffness
-    kd_ori: Vec3 = (100.0, 100.0, 100.0)  # [Nms/rad] virtual-model orientation damping
-    contact_threshold_n: float = 50.0  # [N] normal GRF above which a foot is in contact
-    posture_front: Vec3 = (-0.2, 0.7, -1.4)  # [rad] (HAA, HFE, KFE) of the front legs, standing
-    posture_hind: Vec3 = (-0.2, -0.7, 1.4)  # [rad] (HAA, HFE, KFE) of the hind legs, standing
-    friction_mu: float = 0.8  # friction coefficient the trunk controller assumes
-    f_min_n: float = 10.0  # [N] smallest normal force of a loaded stance foot
-    f_max_n: float = 1500.0  # [N] largest normal force of a stance foot
-    qp_solver: str = "quadprog"  # GRF QP solver: quadprog | daqp | proxsuite
-    qp_alpha: float = 1e-4  # GRF regularisation weight (on f^T f)
-    wrench_weights: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 10.0, 10.0, 10.0)
-    leg_gravity_compensation: bool = True  # add the legs' own gravity torques to the feed-forward
+    threshold: float = param(
+        0.002, unit="m", ge=0.0, doc="e_LS above which the vertical fit is corrected (Section VI-D)"
+    )
+    # Default gain of s = gain * e_LS (eq. 31). With p = 2, (cos(alpha) - 1)^2 is tiny for the tilts a
+    # pallet causes (a 4 cm pallet under one foot of the 0.74 m x 0.66 m HyQ stance gives e_LS = 0.02, the
+    # paper's value, and triangle tilts of 0.06-0.08 rad, i.e. (cos - 1)^2 of 3e-6..1e-5), so s must be
+    # of order 1e6-1e7 for the weights to discriminate. gain = 2e8 gives s = 4e6 there: the three triangles
+    # through the raised foot get W = 0.02-0.11 against W = 1 for the flat one, and the corrected normal is
+    # 0.007 rad from the previous +z (the plain fit tilts by 0.041 rad). With a 10 cm pallet (e_LS = 0.05)
+    # the weights are <= 1e-3 and the corrected normal is within 3e-4 rad of +z (plain fit: 0.10 rad). Since s
+    # grows with e_LS and (cos - 1)^2 with the fourth power of the pallet height, a higher pallet is discounted
+    # even more strongly; a lower one (e_LS = 0.01, 2 cm) only mildly (weights 0.4-0.8).
+    gain: float = param(2.0e8, unit="1/m", ge=0.0, doc="the sensitivity of eq. (31) is s = gain * e_LS")
+    p: int = param(2, ge=1, doc="the exponent of eq. (31)")
+
+
+@dataclass(frozen=True)
+class TerrainParams(Schema, path="controller.terrain"):
+    """The terrain estimator: the plane through the stance feet (Section VI-C)."""
+
+    estimator: str = param("smart", choices=("vertical", "affine", "smart"), doc="terrain plane fit (VI-C)")
+    smart_threshold_m: float = same_as(SmartTerrainParams, "threshold")
+    smart_gain: float = same_as(SmartTerrainParams, "gain")
+    smart_exponent: int = same_as(SmartTerrainParams, "p")
+
+    @property
+    def smart(self) -> SmartTerrainParams:
+        """Parameters of the smart terrain estimator (Section VI-C)."""
+        return SmartTerrainParams(threshold=self.smart_threshold_m, gain=self.smart_gain, p=self.smart_exponent)
+
+
+@dataclass(frozen=True)
+class TouchdownParams(Schema, path="controller.touchdown"):
+    """Haptic touchdown and the searching motion after the nominal swing (Section IV-A)."""
+
+    after_fraction: float = param(0.5, ge=0.0, lt=1.0, doc="haptic touchdown accepted after this share of the swing")
+    max_speed_mps: float = param(0.3, unit="m/s", gt=0.0, doc="a foot faster than this is not touching down")
+    ticks: int = param(2, ge=1, doc="trunk ticks the contact must last to count as a touchdown (debounce)")
+    search_speed_mps: float = param(0.15, unit="m/s", gt=0.0, doc="searching motion along -n_t after the swing")
+
+
+@dataclass(frozen=True)
+class StepReflexParams(Schema, path="controller.step_reflex"):
+    """Step reflex (Section V-C): a frontal impact in swing-up retracts the foot and steps over."""
+
+    enabled: bool = param(True, doc="frontal impact in swing-up -> retract and step over (V-C)")
+    threshold_n: float = param(60.0, unit="N", gt=0.0, doc="impact force on the swing foot")
+    cone_deg: float = param(
+        60.0, unit="deg", gt=0.0, le=90.0, doc="half-angle of the impact cone about the swing's backward axis"
+    )
+    lag_m: float = param(0.03, unit="m", ge=0.0, doc="foot lag behind its reference that confirms an impact")
+    height_m: float = param(0.12, unit="m", gt=0.0, doc="r_z, the maximum vertical retraction")
+    min_time_s: float = param(0.3, unit="s", gt=0.0, doc="floor of T_rfx (eq. 22)")
+
+
+@dataclass(frozen=True)
+class HeightReflexParams(Schema, path="controller.height_reflex"):
+    """Height reflex (Section V-B): lower the trunk when the searching leg nears its workspace limit."""
+
+    enabled: bool = param(True, doc="lower the trunk when the searching leg nears its workspace limit (V-B)")
+    margin_m: float = param(0.06, unit="m", ge=0.0, doc="distance to the workspace limit that starts it")
+    max_m: float = param(0.12, unit="m", ge=0.0, doc="largest lowering")
+
+
+@dataclass(frozen=True)
+class SlipParams(Schema, path="controller.slip"):
+    """Stance-foot slip detection and friction-cone estimation (Section V-A)."""
+
+    enabled: bool = param(True, doc="stance-foot slip detection and friction-cone estimation (V-A)")
+    speed_mps: float = param(0.25, unit="m/s", gt=0.0, doc="a loaded stance foot faster than this is slipping")
+    # a landing foot bounces for ~10 ms
+    ticks: int = param(5, ge=1, doc="trunk ticks of that speed that make a slip")
+    # a contact's stick-slip chatter: ~1.4 cm
+    min_slide_m: float = param(0.02, unit="m", ge=0.0, doc="... and slid this far meanwhile")
+    # 0.5 stalled the 22 deg ramp (pyramid faces 0.35 < tan 22 deg = 0.40 once a few slips had lowered mu);
+    # 0.6 gives faces of 0.42
+    mu_min: float = param(0.6, gt=0.0, doc="lowest friction the estimate may set")
+    mu_factor: float = param(0.8, gt=0.0, doc="the estimated friction is scaled by this before the trunk controller")
+    # off: in MuJoCo the sliding friction is not against the velocity (pyramidal cone), the estimate errs by
+    # degrees and HyQ falls on the ramp
+    estimate_normal: bool = param(False, doc="the slipping foot's contact normal estimated from the sliding too")
+    normal_max_tilt_deg: float = param(
+        60.0, unit="deg", gt=0.0, le=180.0, doc="an estimated normal tilted more from the plane's is rejected"
+    )
+    # on the ramp the followed feet crept farther downhill, the impedance no longer pulling them back, and
+    # HyQ fell
+    follow_m: float = param(0.0, unit="m", ge=0.0, doc="> 0: a slipped foot's reference follows it beyond this error")
+    restep_lost_feet: bool = param(False, doc="experimental: a stance foot that slid off is placed again first")
+    foot_lost_m: float = param(0.06, unit="m", gt=0.0, doc="slide from the touchdown point that makes a foot lost")
+
+
+# ----------------------------------------------------------------------------------------------------------
+# The controller
+# ----------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ControllerParams(Schema, path="controller"):
+    """Every tunable of the controller. Paper defaults where it gives them."""
+
+    trunk_rate_hz: float = param(
+        250.0, unit="Hz", gt=0.0, doc="planner and trunk controller rate (joint impedance runs at 1 kHz)"
+    )
+    kp_joint: float = param(400.0, unit="Nm/rad", gt=0.0, doc="joint impedance stiffness")
+    kd_joint: float = param(6.0, unit="Nms/rad", ge=0.0, doc="joint impedance damping")
+    kp_com: Vec3 = param(
+        (2000.0, 2000.0, 2000.0), unit="N/m", ge=0.0, broadcast=True, doc="virtual-model CoM stiffness (x, y, z, world)"
+    )
+    kd_com: Vec3 = param((200.0, 200.0, 200.0), unit="Ns/m", ge=0.0, broadcast=True, doc="virtual-model CoM damping")
+    kp_ori: Vec3 = param(
+        (1000.0, 1000.0, 1000.0), unit="Nm/rad", ge=0.0, broadcast=True, doc="virtual-model orientation stiffness"
+    )
+    kd_ori: Vec3 = param(
+        (100.0, 100.0, 100.0), unit="Nms/rad", ge=0.0, broadcast=True, doc="virtual-model orientation damping"
+    )
+    contact_threshold_n: float = param(50.0, unit="N", gt=0.0, doc="normal GRF above which a foot is in contact")
+    posture_front: Vec3 = param((-0.2, 0.7, -1.4), unit="rad", doc="(HAA, HFE, KFE) of the front legs, standing")
+    posture_hind: Vec3 = param((-0.2, -0.7, 1.4), unit="rad", doc="(HAA, HFE, KFE) of the hind legs, standing")
+    friction_mu: float = param(0.8, gt=0.0, doc="friction coefficient the trunk controller assumes")
+    f_min_n: float = param(10.0, unit="N", ge=0.0, doc="smallest normal force of a loaded stance foot")
+    f_max_n: float = param(1500.0, unit="N", gt=0.0, doc="largest normal force of a stance foot")
+    qp_solver: str = param("quadprog", choices=("quadprog", "daqp", "proxsuite"), doc="GRF QP solver")
+    qp_alpha: float = param(1e-4, gt=0.0, doc="GRF regularisation weight (on f^T f)")
+    wrench_weights: tuple[float, float, float, float, float, float] = param(
+        (1.0, 1.0, 1.0, 10.0, 10.0, 10.0), ge=0.0, broadcast=True, doc="weights of the wrench error in the GRF QP"
+    )
+    leg_gravity_compensation: bool = param(True, doc="add the legs' own gravity torques to the feed-forward")
     # -- crawl (Sections III and IV-A) --
-    gait_sequence: str = "RH,RF,LH,LF"  # swing order (the paper's default)
-    com_margin_m: float = 0.06  # [m] d: CoM target distance from the middle of the diagonal (Fig. 6)
-    body_height_m: float | None = 0.52  # [m] h_r, CoM height above the terrain plane; None: as at start
-    height_follows_slope: bool = True  # h_r scaled by cos(terrain inclination) (Section III)
-    terrain_estimator: str = "smart"  # terrain plane through the stance feet: vertical | affine | smart (VI-C)
-    smart_threshold: float = 0.002  # [m] e_LS above which the smart correction acts (Section VI-D)
-    smart_gain: float = 2e8  # [1/m] s = smart_gain * e_LS in W of eq. (31)
-    smart_exponent: int = 2  # p of eq. (31)
-    search_speed_mps: float = 0.15  # [m/s] searching motion along -n_t after the nominal swing
-    leg_reach_m: float = 0.74  # [m] workspace limit: largest HAA-to-foot distance while searching
-    touchdown_after_fraction: float = 0.5  # haptic touchdown accepted after this share of the swing
-    touchdown_max_speed_mps: float = 0.3  # [m/s] a foot faster than this is not touching down
-    touchdown_ticks: int = 2  # trunk ticks the contact must last to count as a touchdown (debounce)
-    foothold_step_fraction: float = 0.55  # share of the default step placed ahead of the hip (eq. 12: 1)
-    # -- reflexes (Section V) --
-    step_reflex: bool = True  # frontal impact in swing-up -> retract and step over (V-C)
-    step_reflex_threshold_n: float = 60.0  # [N] impact force on the swing foot
-    step_reflex_cone_deg: float = 60.0  # [deg] half-angle of the impact cone about the swing's backward axis
-    step_reflex_lag_m: float = 0.03  # [m] foot lag behind its reference that confirms an impact
-    step_reflex_height_m: float = 0.12  # [m] r_z, the maximum vertical retraction
-    step_reflex_min_time_s: float = 0.3  # [s] floor of T_rfx (eq. 22)
-    height_reflex: bool = True  # lower the trunk when the searching leg nears its workspace limit (V-B)
-    height_reflex_margin_m: float = 0.06  # [m] distance to the workspace limit that starts it
-    height_reflex_max_m: float = 0.12  # [m] largest lowering
-    slip_detection: bool = True  # stance-foot slip detection and friction-cone estimation (V-A)
-    slip_speed_mps: float = 0.25  # [m/s] a loaded stance foot faster than this is slipping
-    slip_ticks: int = 5  # trunk ticks of that speed that make a slip (a landing foot bounces for ~10 ms)
-    slip_min_slide_m: float = 0.02  # [m] ... and slid this far meanwhile (a contact's stick-slip chatter: ~1.4 cm)
-    slip_mu_min: float = 0.6  # lowest friction the estimate may set: 0.5 stalled the 22 deg ramp (pyramid faces
-    # 0.35 < tan 22 deg = 0.40 once a few slips had lowered mu); 0.6 gives faces of 0.42
-    slip_mu_factor: float = 0.8  # the estimated friction is scaled by this before the trunk controller uses it
-    # the slipping foot's contact normal estimated from the sliding too; off: in MuJoCo the sliding friction is
-    # not against the velocity (pyramidal cone), the estimate errs by degrees and HyQ falls on the ramp
-    slip_estimate_normal: bool = False
-    slip_normal_max_tilt_deg: float = 60.0  # [deg] an estimated normal tilted more from the plane's is rejected
-    restep_lost_feet: bool = False  # experimental: a stance foot that slid off is placed again first
-    foot_lost_m: float = 0.06  # [m] slide from the touchdown point that makes a foot lost
-    # [m] > 0: a slipped foot's reference follows it beyond this error; 0: off (on the ramp the followed feet
-    # crept farther downhill, the impedance no longer pulling them back, and HyQ fell)
-    slip_follow_m: float = 0.0
-    shin_contacts: bool = True  # shin contacts (from shin sensors) join the trunk controller's contacts (V-D)
-    shin_f_max_n: float = 400.0  # [N] largest normal force a shin contact may carry
-    stepping: SteppingParams = HYQ_STEPPING  # heuristic stepping (eqs. 5-12); its fields are set flat
+    gait_sequence: str = param("RH,RF,LH,LF", doc="swing order (the paper's default): each of LF, RF, LH, RH once")
+    com_margin_m: float = param(
+        0.06, unit="m", gt=0.0, doc="d: CoM target distance from the middle of the diagonal (Fig. 6)"
+    )
+    body_height_m: float | None = param(
+        0.52, unit="m", ge=0.2, le=0.9, doc="h_r, CoM height above the terrain plane; unset: as at start"
+    )
+    height_follows_slope: bool = param(True, doc="h_r scaled by cos(terrain inclination) (Section III)")
+    leg_reach_m: float = param(
+        0.74, unit="m", gt=0.0, doc="workspace limit: largest HAA-to-foot distance while searching"
+    )
+    foothold_step_fraction: float = param(
+        0.55, gt=0.0, doc="share of the default step placed ahead of the hip (eq. 12: 1)"
+    )
+    shin_contacts: bool = param(
+        True, doc="shin contacts (from shin sensors) join the trunk controller's contacts (V-D)"
+    )
+    shin_f_max_n: float = param(400.0, unit="N", ge=0.0, doc="largest normal force a shin contact may carry")
+    # -- the planner's parts --
+    stepping: SteppingParams = param(HYQ_STEPPING, doc="heuristic stepping (eqs. 5-12)")
+    terrain: TerrainParams = param(TerrainParams(), doc="terrain estimator (Section VI-C)")
+    touchdown: TouchdownParams = param(TouchdownParams(), doc="haptic touchdown and searching motion")
+    step_reflex: StepReflexParams = param(StepReflexParams(), doc="step reflex (Section V-C)")
+    height_reflex: HeightReflexParams = param(HeightReflexParams(), doc="height reflex (Section V-B)")
+    slip: SlipParams = param(SlipParams(), doc="slip detection (Section V-A)")
 
     def __post_init__(self) -> None:
-        positive = (
-            "trunk_rate_hz",
-            "kp_joint",
-            "contact_threshold_n",
-            "friction_mu",
-            "f_max_n",
-            "qp_alpha",
-        )
-        for name in positive:
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"controller.{name}: {getattr(self, name)!r} must be > 0")
-        for name in ("kd_joint", "f_min_n"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"controller.{name}: {getattr(self, name)!r} must be >= 0")
-        for name in ("kp_com", "kd_com", "kp_ori", "kd_ori", "wrench_weights"):
-            if any(v < 0 for v in getattr(self, name)):
-                raise ConfigError(f"controller.{name}: {list(getattr(self, name))} must be >= 0 everywhere")
+        super().__post_init__()
         if self.f_min_n > self.f_max_n:
-            raise ConfigError(f"controller.f_min_n: {self.f_min_n} must not exceed f_max_n ({self.f_max_n})")
+            self.fail("f_min_n", f"must not exceed f_max_n ({self.f_max_n:g}), got {self.f_min_n:g}")
         ratio = 1.0 / (SIM_DT * self.trunk_rate_hz)
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ConfigError(
-                f"controller.trunk_rate_hz: {self.trunk_rate_hz} must divide the {1 / SIM_DT:.0f} Hz"
-                " simulation rate (e.g. 1000, 500, 250, 200, 125, 100)"
+            self.fail(
+                "trunk_rate_hz",
+                f"must divide the {1 / SIM_DT:.0f} Hz simulation rate (e.g. 1000, 500, 250, 200, 125, 100),"
+                f" got {self.trunk_rate_hz:g}",
             )
         legs = [x.strip() for x in self.gait_sequence.split(",")]
         if sorted(legs) != sorted(LEG_NAMES):
-            raise ConfigError(f"controller.gait_sequence: {self.gait_sequence!r} must name each of LF, RF, LH, RH once")
-        try:
-            self.smart_terrain  # noqa: B018 - validates the smart estimator's parameters now
-        except ConfigError as exc:
-            msg = str(exc)
-            for a, b in (
-                ("SmartTerrainParams.threshold", "controller.smart_threshold"),
-                ("SmartTerrainParams.gain", "controller.smart_gain"),
-                ("SmartTerrainParams.p", "controller.smart_exponent"),
-            ):
-                msg = msg.replace(a, b)
-            raise ConfigError(msg) from None
-        if self.terrain_estimator not in ("vertical", "affine", "smart"):
-            raise ConfigError(
-                f"controller.terrain_estimator: {self.terrain_estimator!r} is unknown"
-                " (allowed: vertical, affine, smart)"
-            )
-        if self.touchdown_ticks < 1:
-            raise ConfigError(f"controller.touchdown_ticks: {self.touchdown_ticks!r} must be >= 1")
-        if not 0.0 <= self.touchdown_after_fraction < 1.0:
-            raise ConfigError(
-                f"controller.touchdown_after_fraction: {self.touchdown_after_fraction!r} must lie in [0, 1)"
-            )
-        for name in (
-            "touchdown_max_speed_mps",
-            "com_margin_m",
-            "search_speed_mps",
-            "leg_reach_m",
-            "foothold_step_fraction",
-        ):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"controller.{name}: {getattr(self, name)!r} must be > 0")
-        if self.body_height_m is not None and not 0.2 <= self.body_height_m <= 0.9:
-            raise ConfigError(f"controller.body_height_m: {self.body_height_m!r} must lie in [0.2, 0.9] m")
-        if self.qp_solver not in ("quadprog", "daqp", "proxsuite"):
-            raise ConfigError(
-                f"controller.qp_solver: {self.qp_solver!r} is unknown (allowed: quadprog, daqp, proxsuite)"
-            )
-
-    @property
-    def smart_terrain(self) -> SmartTerrainParams:
-        """Parameters of the smart terrain estimator (Section VI-C)."""
-        return SmartTerrainParams(threshold=self.smart_threshold, gain=self.smart_gain, p=self.smart_exponent)
+            self.fail("gait_sequence", f"must name each of LF, RF, LH, RH once, got {self.gait_sequence!r}")
 
     @property
     def sequence(self) -> tuple[int, ...]:
@@ -193,69 +295,106 @@ class ControllerParams:
         return round(1.0 / (SIM_DT * self.trunk_rate_hz))
 
     @classmethod
-    def from_table(cls, table: Mapping[str, Any] | None) -> ControllerParams:
-        """Defaults overridden by ``table`` (a scenario's ``controller`` table); names and types checked.
+    def from_table(
+        cls, table: Mapping[str, Any] | None, *, path: str = "controller", error: ErrorFactory = ConfigError
+    ) -> ControllerParams:
+        """Defaults overridden by ``table`` (a scenario's ``controller`` table); names, types, bounds checked.
 
-        Integers are accepted for floats; a single number is accepted for a 3-vector (all axes the same).
+        Integers are accepted for floats; a single number is accepted for a gain vector (all axes the same);
+        the old flat keys are resolved as :func:`canonical_table` says. ``path`` names the table in
+        messages, ``error`` makes the exception (:class:`~quadcrawl.errors.ConfigError` by default).
         """
-        if not table:
+        if table is None:
             return cls()
-        fields = {f.name for f in dataclasses.fields(cls)} - {"stepping"}
-        step_fields = {f.name for f in dataclasses.fields(SteppingParams)}
-        hints = typing.get_type_hints(cls)
-        step_hints = typing.get_type_hints(SteppingParams)
-        values: dict[str, Any] = {}
-        stepping: dict[str, Any] = {}
-        for key, raw in table.items():
-            if key in fields:
-                values[key] = _coerce(f"controller.{key}", raw, hints[key])
-            elif key in step_fields:
-                stepping[key] = _coerce(f"controller.{key}", raw, step_hints[key])
-            else:
-                known = ", ".join(sorted(fields | step_fields))
-                raise ConfigError(f"controller.{key}: unknown parameter (known: {known})")
-        if stepping:
-            try:
-                values["stepping"] = dataclasses.replace(HYQ_STEPPING, **stepping)
-            except ConfigError as exc:
-                raise ConfigError(str(exc).replace("stepping.", "controller.", 1)) from None
-        return cls(**values)
+        return from_table(cls, canonical_table(table, path=path, error=error), path, error=error)
 
     def as_dict(self) -> dict[str, Any]:
-        """Plain dict of all parameters, stepping ones flat (for logs and metrics)."""
-        out = {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
-        out.update(out.pop("stepping"))
-        return out
+        """Plain dict of all parameters, the parts' as nested dicts (for logs and metrics)."""
+        return to_dict(self)
 
 
-def _coerce(name: str, raw: Any, hint: Any) -> Any:
-    origin = typing.get_origin(hint)
-    if hint is bool:
-        if not isinstance(raw, bool):
-            raise ConfigError(f"{name}: {raw!r} must be true or false")
-        return raw
-    if hint is int:
-        if isinstance(raw, bool) or not isinstance(raw, int):
-            raise ConfigError(f"{name}: {raw!r} must be an integer")
-        return raw
-    if hint is float:
-        if isinstance(raw, bool) or not isinstance(raw, int | float):
-            raise ConfigError(f"{name}: {raw!r} must be a number")
-        return float(raw)
-    if hint is str:
-        if not isinstance(raw, str):
-            raise ConfigError(f"{name}: {raw!r} must be a string")
-        return raw
-    if origin is tuple:
-        n = len(typing.get_args(hint))
-        if isinstance(raw, int | float) and not isinstance(raw, bool):
-            return (float(raw),) * n
-        if not isinstance(raw, list | tuple) or len(raw) != n:
-            raise ConfigError(f"{name}: {raw!r} must be a number or a list of {n} numbers")
-        return tuple(_coerce(name, v, float) for v in raw)
-    if origin in (types.UnionType, typing.Union):
-        if raw is None:
-            return None
-        args = [a for a in typing.get_args(hint) if a is not type(None)]
-        return _coerce(name, raw, args[0])
-    raise ConfigError(f"{name}: unsupported parameter type {hint}")  # pragma: no cover
+# ----------------------------------------------------------------------------------------------------------
+# Old flat keys
+# ----------------------------------------------------------------------------------------------------------
+_STEPPING_KEYS = frozenset(SteppingParams.__dataclass_fields__)
+_SWITCHES = ("step_reflex", "height_reflex")  # a boolean sets .enabled, a table is the group itself
+_RENAMED = {
+    "smart_threshold": "terrain.smart_threshold_m",
+    "smart_gain": "terrain.smart_gain",
+    "smart_exponent": "terrain.smart_exponent",
+    "search_speed_mps": "touchdown.search_speed_mps",
+    "touchdown_after_fraction": "touchdown.after_fraction",
+    "touchdown_max_speed_mps": "touchdown.max_speed_mps",
+    "touchdown_ticks": "touchdown.ticks",
+    "step_reflex_threshold_n": "step_reflex.threshold_n",
+    "step_reflex_cone_deg": "step_reflex.cone_deg",
+    "step_reflex_lag_m": "step_reflex.lag_m",
+    "step_reflex_height_m": "step_reflex.height_m",
+    "step_reflex_min_time_s": "step_reflex.min_time_s",
+    "height_reflex_margin_m": "height_reflex.margin_m",
+    "height_reflex_max_m": "height_reflex.max_m",
+    "slip_speed_mps": "slip.speed_mps",
+    "slip_ticks": "slip.ticks",
+    "slip_min_slide_m": "slip.min_slide_m",
+    "slip_mu_min": "slip.mu_min",
+    "slip_mu_factor": "slip.mu_factor",
+    "slip_estimate_normal": "slip.estimate_normal",
+    "slip_normal_max_tilt_deg": "slip.normal_max_tilt_deg",
+    "slip_follow_m": "slip.follow_m",
+    "restep_lost_feet": "slip.restep_lost_feet",
+    "foot_lost_m": "slip.foot_lost_m",
+}
+
+
+def _alias_target(key: str, value: Any) -> tuple[str, str] | None:
+    """The nested (group, field) an old flat key sets, or None where ``key`` is no alias."""
+    if key in _SWITCHES and isinstance(value, bool):
+        return key, "enabled"
+    if key == "slip_detection":
+        return "slip", "enabled"
+    if key == "terrain_estimator":
+        return "terrain", "estimator"
+    if key in _STEPPING_KEYS:
+        return "stepping", key
+    return None
+
+
+def canonical_key(key: Sequence[str], value: Any) -> tuple[str, ...]:
+    """The canonical path (inside the ``controller`` table) of ``key`` set to ``value``: an alias's nested
+    place (``("step_height_m",)`` -> ``("stepping", "step_height_m")``), any other key unchanged."""
+    target = _alias_target(key[0], value) if len(key) == 1 else None
+    return tuple(key) if target is None else target
+
+
+def canonical_table(table: Any, *, path: str = "controller", error: ErrorFactory = ConfigError) -> dict[str, Any]:
+    """``table`` with the old flat keys moved to their nested places (a new dict; nested tables copied).
+
+    ``step_reflex`` / ``height_reflex = true|false`` and ``slip_detection`` set the group's ``enabled``,
+    ``terrain_estimator`` sets ``terrain.estimator``, a stepping field given flat sets ``stepping.<field>``;
+    the other old flat keys raise naming their new key, and so does an alias given with its nested key.
+    """
+    if not isinstance(table, Mapping):
+        raise error(f"{path}: must be a table, got {describe_value(table)}")
+    out: dict[str, Any] = {k: _copy_tables(v) for k, v in table.items() if _alias_target(k, v) is None}
+    for key, value in table.items():
+        if key in _RENAMED:
+            raise error(f"{path}.{key} was renamed {path}.{_RENAMED[key]}")
+        if key in _SWITCHES and not isinstance(value, bool | Mapping):
+            raise error(
+                f"{path}.{key}: must be true or false (sets {key}.enabled) or a table, got {describe_value(value)}"
+            )
+        target = _alias_target(key, value)
+        if target is None:
+            continue
+        group, name = target
+        node = out.setdefault(group, {})
+        if not isinstance(node, dict):
+            raise error(f"{path}.{group}: must be a table, got {describe_value(node)}")
+        if name in node:
+            raise error(f"{path}.{key}: given twice, as {path}.{key} and as {path}.{group}.{name}")
+        node[name] = value
+    return out
+
+
+def _copy_tables(value: Any) -> Any:
+    return {k: _copy_tables(v) for k, v in value.items()} if isinstance(value, Mapping) else value

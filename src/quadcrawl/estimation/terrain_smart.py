@@ -11,10 +11,9 @@ All vectors are in the world frame W; positions in [m].
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from quadcrawl.config import SmartTerrainParams
 from quadcrawl.errors import ConfigError
 from quadcrawl.estimation.terrain_plane import PlaneFit, terrain_roll_pitch, vertical_fit
 
@@ -212,39 +211,6 @@ def edge_pair_normals(feet_pos_in_world: np.ndarray) -> np.ndarray:
 # ----------------------------------------------------------------------------------------------------------
 # The estimator (Section VI-C)
 # ----------------------------------------------------------------------------------------------------------
-
-# Default gain of s = gain * e_LS (eq. 31) [1/m]. With p = 2, (cos(alpha) - 1)^2 is tiny for the tilts a
-# pallet causes (a 4 cm pallet under one foot of the 0.74 m x 0.66 m HyQ stance gives e_LS = 0.02, the
-# paper's value, and triangle tilts of 0.06-0.08 rad, i.e. (cos - 1)^2 of 3e-6..1e-5), so s must be
-# of order 1e6-1e7 for the weights to discriminate. gain = 2e8 gives s = 4e6 there: the three triangles
-# through the raised foot get W = 0.02-0.11 against W = 1 for the flat one, and the corrected normal is
-# 0.007 rad from the previous +z (the plain fit tilts by 0.041 rad). With a 10 cm pallet (e_LS = 0.05)
-# the weights are <= 1e-3 and the corrected normal is within 3e-4 rad of +z (plain fit: 0.10 rad). Since s
-# grows with e_LS and (cos - 1)^2 with the fourth power of the pallet height, a higher pallet is discounted
-# even more strongly; a lower one (e_LS = 0.01, 2 cm) only mildly (weights 0.4-0.8).
-DEFAULT_GAIN = 2.0e8  # [1/m]
-
-
-@dataclass(frozen=True)
-class SmartTerrainParams:
-    """Parameters of the rough-terrain correction (Section VI-C/D).
-
-    threshold [m]: e_LS above which the vertical fit is corrected (the paper's 0.002); gain [1/m]: the
-    sensitivity factor of eq. (31) is s = gain * e_LS (see DEFAULT_GAIN); p: the exponent of eq. (31)
-    (the paper's 2).
-    """
-
-    threshold: float = 0.002  # [m] Section VI-D
-    gain: float = DEFAULT_GAIN  # [1/m]
-    p: int = 2
-
-    def __post_init__(self) -> None:
-        if not np.isfinite(self.threshold) or self.threshold < 0.0:
-            raise ConfigError(f"SmartTerrainParams.threshold: {self.threshold} must be finite and >= 0 [m]")
-        if not np.isfinite(self.gain) or self.gain < 0.0:
-            raise ConfigError(f"SmartTerrainParams.gain: {self.gain} must be finite and >= 0 [1/m]")
-        if isinstance(self.p, bool) or not isinstance(self.p, int | np.integer) or self.p < 1:
-            raise ConfigError(f"SmartTerrainParams.p: {self.p!r} must be an integer >= 1")
 
 
 def _unit_up(normal: np.ndarray, what: str) -> np.ndarray:

@@ -70,8 +70,8 @@ class CrawlPlanner:
         self.p = params
         self.sp = params.stepping
         self.hips_in_base = np.asarray(hips_in_base, dtype=float)
-        self.smart = SmartTerrainEstimator(params.smart_terrain) if params.terrain_estimator == "smart" else None
-        self.fit = affine_fit if params.terrain_estimator == "affine" else vertical_fit
+        self.smart = SmartTerrainEstimator(params.terrain.smart) if params.terrain.estimator == "smart" else None
+        self.fit = affine_fit if params.terrain.estimator == "affine" else vertical_fit
         self.sm = CrawlStateMachine(params.sequence, 1.0, 1.0, self.sp.load_unload_time_s)
         self._clear()
 
@@ -184,7 +184,7 @@ class CrawlPlanner:
             self.sm.t_swing,
             self.sp.step_height_m,
             self.sp.apex_ratio,
-            self.p.search_speed_mps,
+            self.p.touchdown.search_speed_mps,
         )
         self.swing_t0 = t
 
@@ -192,9 +192,9 @@ class CrawlPlanner:
         """Replace the swing by the step reflex from the actual foot (Section V-C, eqs. 22-23)."""
         sw = self.swing
         ts = t - self.swing_t0
-        t_rfx = max(self.sm.t_swing - ts, self.p.step_reflex_min_time_s)  # eq. (22), with a floor (ours)
+        t_rfx = max(self.sm.t_swing - ts, self.p.step_reflex.min_time_s)  # eq. (22), with a floor (ours)
         self.swing = StepReflexTrajectory(
-            st.feet_pos[leg], sw.p_tg, sw.R, r_x, self.p.step_reflex_height_m, t_rfx, self.p.search_speed_mps
+            st.feet_pos[leg], sw.p_tg, sw.R, r_x, self.p.step_reflex.height_m, t_rfx, self.p.touchdown.search_speed_mps
         )
         self.swing_t0 = t
         self.in_reflex = True
@@ -212,15 +212,15 @@ class CrawlPlanner:
         up = sw.swing_up(ts)
         # In swing-down a touchdown's friction also pushes the foot back; only a force close to horizontal
         # (a riser hit: half the cone) counts as a missed reflex there.
-        cone = p.step_reflex_cone_deg if up else 0.5 * p.step_reflex_cone_deg
+        cone = p.step_reflex.cone_deg if up else 0.5 * p.step_reflex.cone_deg
         hit = frontal_impact(
             st.grf[leg],
             sw.R,
             st.feet_pos[leg],
             ref,
-            p.step_reflex_threshold_n,
+            p.step_reflex.threshold_n,
             cone,
-            p.step_reflex_lag_m,
+            p.step_reflex.lag_m,
             st.feet_vel[leg],
             ref_vel,
         )
@@ -246,19 +246,21 @@ class CrawlPlanner:
     def _height_reflex(self, t: float, dt: float, st, leg: int, ref: np.ndarray) -> None:
         """Section V-B: lower the trunk while the searching foot nears its workspace limit."""
         hip_w = st.base_pos + st.R_WB @ self.hips_in_base[leg]
-        if np.linalg.norm(ref - hip_w) > self.p.leg_reach_m - self.p.height_reflex_margin_m:
+        if np.linalg.norm(ref - hip_w) > self.p.leg_reach_m - self.p.height_reflex.margin_m:
             if not self.height_reflex_active:
                 self.height_reflex_active = True
                 self.reflexes["height"] += 1
                 log.debug("height reflex for leg %d at t=%.2f", leg, t)
-            self.height_offset = max(self.height_offset - self.p.search_speed_mps * dt, -self.p.height_reflex_max_m)
+            self.height_offset = max(
+                self.height_offset - self.p.touchdown.search_speed_mps * dt, -self.p.height_reflex.max_m
+            )
 
     def _check_slip(self, t: float, st) -> None:
         """Section V-A on every loaded stance foot: detection from the foot's velocity, then the friction cone
         under it (normal and mu) estimated from the sliding, averaged over the episode's ticks."""
         p = self.p
         unloaded = self.sm.swing_leg if self.sm.phase in (Phase.SWING, Phase.UNLOAD, Phase.LOAD) else None
-        fast = slipping(st.feet_vel, p.slip_speed_mps).tolist()
+        fast = slipping(st.feet_vel, p.slip.speed_mps).tolist()
         for leg in range(4):
             if leg == unloaded:
                 self.slip_ticks[leg] = 0
@@ -277,8 +279,8 @@ class CrawlPlanner:
                 # chatter of the contact that stops by itself); one detection per episode.
                 if (
                     not self._slip_fired[leg]
-                    and self.slip_ticks[leg] >= p.slip_ticks
-                    and _norm3(st.feet_pos[leg] - self._slip_start[leg]) >= p.slip_min_slide_m
+                    and self.slip_ticks[leg] >= p.slip.ticks
+                    and _norm3(st.feet_pos[leg] - self._slip_start[leg]) >= p.slip.min_slide_m
                 ):
                     self._slip_fired[leg] = True
                     self._on_slip(t, leg)
@@ -286,15 +288,15 @@ class CrawlPlanner:
                 self.slip_ticks[leg] = 0
             # A foot that slid far from where it touched down (off an edge, a stone rolling away) is lost: it is
             # placed again before anything else (gait-sequence rescheduling, ours; cf. Section VII-B).
-            if p.restep_lost_feet and _norm3(st.feet_pos[leg] - self.touchdown_pos[leg]) > p.foot_lost_m:
+            if p.slip.restep_lost_feet and _norm3(st.feet_pos[leg] - self.touchdown_pos[leg]) > p.slip.foot_lost_m:
                 if self.lost_leg is None and self.sm.phase in (Phase.MOVE_BODY, Phase.UNLOAD):
                     self.lost_leg = leg
             # The impedance bounds the error of a foot that has slipped: its reference follows the foot.
-            if self.slipped[leg] and p.slip_follow_m > 0.0:
+            if self.slipped[leg] and p.slip.follow_m > 0.0:
                 err = st.feet_pos[leg] - self.feet_ref[leg]
                 dist = _norm3(err)
-                if dist > p.slip_follow_m:
-                    self.feet_ref[leg] = st.feet_pos[leg] - err * (p.slip_follow_m / dist)
+                if dist > p.slip.follow_m:
+                    self.feet_ref[leg] = st.feet_pos[leg] - err * (p.slip.follow_m / dist)
 
     def _on_slip(self, t: float, leg: int) -> None:
         """A detected slip of ``leg``: the friction cone under it from the sliding (Section V-A), averaged over
@@ -307,14 +309,14 @@ class CrawlPlanner:
         vel = self._slip_vel_sum[leg] / n
         self.reflexes["slip"] += 1
         self.slipped[leg] = True
-        if p.slip_estimate_normal:
-            tilt = np.radians(p.slip_normal_max_tilt_deg)
-            cone = estimate_cone(grf, vel, self.plane.normal, p.slip_mu_min, p.friction_mu, tilt)
+        if p.slip.estimate_normal:
+            tilt = np.radians(p.slip.normal_max_tilt_deg)
+            cone = estimate_cone(grf, vel, self.plane.normal, p.slip.mu_min, p.friction_mu, tilt)
             self.normal_override[leg] = cone.normal
             mu = cone.mu
         else:
-            mu = estimate_friction(grf, self.plane.normal, p.slip_mu_min, p.friction_mu)
-        self.mu[leg] = max(min(self.mu[leg], p.slip_mu_factor * mu), p.slip_mu_min)
+            mu = estimate_friction(grf, self.plane.normal, p.slip.mu_min, p.friction_mu)
+        self.mu[leg] = max(min(self.mu[leg], p.slip.mu_factor * mu), p.slip.mu_min)
         log.debug("slip of leg %d at t=%.2f: mu -> %.2f", leg, t, self.mu[leg])
 
     def _touchdown(self, t: float, st, leg: int) -> None:
@@ -363,7 +365,7 @@ class CrawlPlanner:
                 self.step_plan = self._plan_steps(cmd)
             self.last_cmd = cmd
         sm = self.sm
-        if self.p.slip_detection and sm.phase is not Phase.IDLE:
+        if self.p.slip.enabled and sm.phase is not Phase.IDLE:
             self._check_slip(t, st)
         if self.lost_leg is not None:
             leg, self.lost_leg = self.lost_leg, None
@@ -377,23 +379,23 @@ class CrawlPlanner:
         touchdown = False
         if sm.phase is Phase.SWING and self.swing is not None:
             leg = sm.swing_leg
-            if self.p.step_reflex:
+            if self.p.step_reflex.enabled:
                 self._check_step_reflex(t, st, leg)
             ts = t - self.swing_t0
             # Haptic touchdown: the GRF estimate says contact *and* the foot has stopped (the swing leg's own
             # acceleration also shows in the torque-based estimate, but then the foot is moving fast).
             in_contact = (
-                self.swing.touchdown_allowed(ts, self.p.touchdown_after_fraction)
+                self.swing.touchdown_allowed(ts, self.p.touchdown.after_fraction)
                 and st.contacts[leg]
-                and _norm3(st.feet_vel[leg]) < self.p.touchdown_max_speed_mps
+                and _norm3(st.feet_vel[leg]) < self.p.touchdown.max_speed_mps
             )
             self.contact_ticks = self.contact_ticks + 1 if in_contact else 0
-            if self.contact_ticks >= self.p.touchdown_ticks:
+            if self.contact_ticks >= self.p.touchdown.ticks:
                 touchdown = True  # haptic touchdown
             else:
                 ref, _, searching = self._swing_reference(ts)
                 if searching:
-                    if self.p.height_reflex:
+                    if self.p.height_reflex.enabled:
                         self._height_reflex(t, dt, st, leg, ref)
                     hip_w = st.base_pos + st.R_WB @ self.hips_in_base[leg]
                     if np.linalg.norm(ref - hip_w) > self.p.leg_reach_m:

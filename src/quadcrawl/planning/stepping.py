@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadcrawl.config import SteppingParams
 from quadcrawl.errors import ConfigError
 
 __all__ = [
@@ -34,72 +35,6 @@ __all__ = [
     "stance_offset_for_hip",
     "step_about_foot",
 ]
-
-
-@dataclass(frozen=True)
-class SteppingParams:
-    """Parameters of the heuristic stepping (Section IV-A). Defaults are ours (the paper gives none)."""
-
-    step_length_max_x_m: float = 0.30  # [m] Delta L^max_x0, eq. (6)
-    step_length_transition_x_m: float = 0.15  # [m] Delta L^tr_x0, eq. (7)
-    transition_speed_x_mps: float = 0.05  # [m/s] v_tr for X, eq. (7)
-    step_length_max_y_m: float = 0.12  # [m] Delta L^max_y0
-    step_length_transition_y_m: float = 0.06  # [m] Delta L^tr_y0
-    transition_speed_y_mps: float = 0.02  # [m/s] v_tr for Y
-    heading_step_max_rad: float = 0.30  # [rad] Delta H^max_0
-    heading_step_transition_rad: float = 0.15  # [rad] Delta H^tr_0
-    transition_yaw_rate_radps: float = 0.05  # [rad/s] psi_dot_tr
-    duty_factor: float = 0.75  # D in (0, 1): T_mb = (T_cycle - T_lu) D (Section IV-A)
-    load_unload_time_s: float = 0.2  # [s] T_lu, cumulative load + unload time per cycle
-    cycle_time_min_s: float = 0.8  # [s] ours: floor of T_cycle so T_sw, T_mb stay positive at high speed
-    stance_offset_x_m: float = 0.0  # [m] off_x of eq. (12), positive = away from the base (longer stance)
-    stance_offset_y_m: float = 0.05  # [m] off_y of eq. (12), positive = outward (wider stance)
-    apex_ratio: float = 0.5  # chi in (0, 1): the swing apex at T_sw chi (Section IV-A)
-    step_height_m: float = 0.10  # [m] s Delta L_z, swing apex height above lift-off
-
-    def __post_init__(self) -> None:
-        positive = (
-            "step_length_max_x_m",
-            "step_length_transition_x_m",
-            "transition_speed_x_mps",
-            "step_length_max_y_m",
-            "step_length_transition_y_m",
-            "transition_speed_y_mps",
-            "heading_step_max_rad",
-            "heading_step_transition_rad",
-            "transition_yaw_rate_radps",
-            "cycle_time_min_s",
-            "step_height_m",
-        )
-        for name in positive:
-            value = getattr(self, name)
-            if not np.isfinite(value) or value <= 0:
-                raise ConfigError(f"stepping.{name}: {value!r} must be > 0")
-        for name in ("duty_factor", "apex_ratio"):
-            value = getattr(self, name)
-            if not 0.0 < value < 1.0:
-                raise ConfigError(f"stepping.{name}: {value!r} must lie in (0, 1)")
-        if self.load_unload_time_s < 0:
-            raise ConfigError(f"stepping.load_unload_time_s: {self.load_unload_time_s!r} must be >= 0")
-        if self.cycle_time_min_s <= self.load_unload_time_s:
-            raise ConfigError(
-                f"stepping.cycle_time_min_s: {self.cycle_time_min_s!r} must exceed load_unload_time_s "
-                f"({self.load_unload_time_s})"
-            )
-        for name in ("stance_offset_x_m", "stance_offset_y_m"):
-            if not np.isfinite(getattr(self, name)):
-                raise ConfigError(f"stepping.{name}: {getattr(self, name)!r} must be finite")
-        for axis, tr, mx in (
-            ("x", self.step_length_transition_x_m, self.step_length_max_x_m),
-            ("y", self.step_length_transition_y_m, self.step_length_max_y_m),
-        ):
-            if tr > mx:
-                raise ConfigError(f"stepping.step_length_transition_{axis}_m: {tr!r} must not exceed the maximum {mx}")
-        if self.heading_step_transition_rad > self.heading_step_max_rad:
-            raise ConfigError(
-                f"stepping.heading_step_transition_rad: {self.heading_step_transition_rad!r} must not "
-                f"exceed heading_step_max_rad ({self.heading_step_max_rad})"
-            )
 
 
 def arctan_step_gains(step_max: float, step_transition: float, v_transition: float) -> tuple[float, float]:

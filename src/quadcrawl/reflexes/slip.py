@@ -13,7 +13,7 @@ Measured in the MuJoCo world (pyramidal friction cones): the friction force of a
 antiparallel to its velocity (12-16 deg off in the tangent plane, true contact forces too) and a chattering
 foot's velocity leaves the tangent plane, so the estimated normal is off by ~8 deg on flat ground and by
 ~13 deg (median) on the 22 deg ramp, where the terrain plane's normal is within 0.3 deg away from the
-ramp's edges; the planner therefore keeps the plane's normal by default (``slip_estimate_normal``) and takes
+ramp's edges; the planner therefore keeps the plane's normal by default (``controller.slip.estimate_normal``) and takes
 mu about it, with :func:`estimate_friction`.
 """
 

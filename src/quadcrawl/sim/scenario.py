@@ -26,7 +26,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar, NoReturn
 
+from quadcrawl.config import canonical_key, canonical_table
 from quadcrawl.errors import ScenarioError
+from quadcrawl.schema import describe_value as _type_name
 
 __all__ = [
     "DEFAULT_FRICTION",
@@ -334,22 +336,6 @@ def course_elements(terrain: Sequence[TerrainElement]) -> tuple[CourseElement, .
 # Validation helpers
 # --------------------------------------------------------------------------------------------------------
 _REQUIRED = object()
-
-
-def _type_name(value: Any) -> str:
-    if isinstance(value, bool):
-        return f"a boolean ({str(value).lower()})"
-    if isinstance(value, int):
-        return f"an integer ({value})"
-    if isinstance(value, float):
-        return f"a number ({value!r})"
-    if isinstance(value, str):
-        return f"a string ({value!r})"
-    if isinstance(value, list | tuple):
-        return "an array"
-    if isinstance(value, dict):
-        return "a table"
-    return f"a {type(value).__name__}"
 
 
 def _fmt(value: float) -> str:
@@ -935,6 +921,9 @@ def apply_overrides(
     (bare words are strings). Raises ``ScenarioError``.
     """
     data = scenario_to_dict(scenario)
+    data["controller"] = canonical_table(
+        data["controller"], error=lambda message: ScenarioError(f"scenario {scenario.source!r}: {message}")
+    )
     if seed is not None:
         data["seed"] = seed
     if duration_s is not None:
@@ -948,7 +937,10 @@ def apply_overrides(
             raise ScenarioError(f"scenario {scenario.source!r}: --set {item!r}: must be key=value")
         try:
             parts = _split_key(key)
-            _set_path(data, parts, _parse_value(text))
+            value = _parse_value(text)
+            if len(parts) == 2 and parts[0] == "controller" and isinstance(parts[1], str):
+                parts = ["controller", *canonical_key(parts[1:], value)]  # an old flat key's nested place
+            _set_path(data, parts, value)
         except ValueError as exc:
             raise ScenarioError(f"scenario {scenario.source!r}: --set {item!r}: {exc}") from None
     return parse_scenario(data, scenario.source)
