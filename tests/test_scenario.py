@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import re
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +15,7 @@ from quadcrawl.sim.scenario import (
     Box,
     Bricks,
     Cart,
-    Command,
+    CommandSchedule,
     Pulley,
     Push,
     Ramp,
@@ -29,6 +30,7 @@ from quadcrawl.sim.scenario import (
     parse_scenario,
     scenario_to_dict,
 )
+from quadcrawl.sim.scenario.docs import parameters_markdown, scenario_markdown
 
 FULL_TOML = """
 name = "my-course"
@@ -86,7 +88,7 @@ def test_full_design_example_parses(tmp_path: Path) -> None:
     path.write_text(FULL_TOML)
     s = load_scenario(str(path))
     assert s.name == "my-course" and s.duration_s == 120.0 and s.goal.x_m == 6.0
-    assert s.controller["terrain_estimator"] == "smart"
+    assert s.controller["terrain"]["estimator"] == "smart"  # the old flat key in its nested place
     assert s.sensors.base_pos_noise_std_m == 0.01 and s.sensors.foot_force_sensors is True
     assert s.sensors.gyro_bias_radps == (0.0, 0.0, 0.001)
     assert [type(e) for e in s.terrain] == [Ramp, Step, Stones, Bricks, Box, Stairs]
@@ -116,7 +118,7 @@ def test_defaults() -> None:
 
 
 def test_command_schedule_is_piecewise_constant() -> None:
-    c = Command(vx=0.05, schedule=((1.0, 0.1, 0.0, 0.0), (3.0, 0.2, 0.05, 0.1)))
+    c = CommandSchedule(vx=0.05, schedule=((1.0, 0.1, 0.0, 0.0), (3.0, 0.2, 0.05, 0.1)))
     assert c.at(0.0) == (0.05, 0.0, 0.0)
     assert c.at(0.999) == (0.05, 0.0, 0.0)
     assert c.at(1.0) == (0.1, 0.0, 0.0)
@@ -208,7 +210,10 @@ STAIRS = {"type": "stairs", "x": 0.0, "rise": 0.1, "tread": 0.4, "count": 3}
         (minimal(goal={"x_m": "far"}), r"goal.x_m: must be a number"),
         (minimal(goal=3.0), r"goal: must be a table"),
         (minimal(command={"vx": False}), r"command.vx: must be a number, got a boolean"),
-        (minimal(command={"schedule": [[0, 1, 2]]}), r"command.schedule\[0\]: must be a row of 4 numbers"),
+        (
+            minimal(command={"schedule": [[0, 1, 2]]}),
+            r"command.schedule\[0\]: must be an array of 4 numbers \[t, vx, vy, yaw_rate\], got 3",
+        ),
         (
             minimal(command={"schedule": [[1, 0, 0, 0], [1, 0, 0, 0]]}),
             r"schedule\[1\]\[0\]: times must be increasing",
@@ -377,7 +382,7 @@ def test_overrides() -> None:
             "start.position=[1, 2]",
             "name=renamed",
             "controller.terrain_estimator=smart",
-            'controller.label="two words"',
+            'controller.qp_solver="daqp"',
         ],
     )
     assert (s.seed, s.duration_s, s.perception.mode) == (7, 30.0, "vision")
@@ -387,7 +392,7 @@ def test_overrides() -> None:
     assert scenario_to_dict(s)["controller"] == {
         "kp_joint": 300,
         "terrain": {"estimator": "smart"},
-        "label": "two words",
+        "qp_solver": "daqp",
     }
     assert base.seed == 0 and base.command.vx == 0.0  # the original is untouched
     # A later --set wins over the keyword options.
@@ -419,7 +424,7 @@ def test_override_refusals(item: str, pattern: str) -> None:
 
 
 def test_parse_does_not_mutate_its_input() -> None:
-    data = minimal(controller={"gains": {"kp": 1}}, terrain=[dict(STONES)])
+    data = minimal(controller={"slip": {"ticks": 3}, "step_reflex": False}, terrain=[dict(STONES)])
     snapshot = copy.deepcopy(data)
     parse_scenario(data, "x")
     assert data == snapshot
@@ -439,3 +444,70 @@ def test_stones_and_bricks_may_lie_over_other_course_elements() -> None:
         "t",
     )
     assert len(scn.terrain) == 4
+
+
+@pytest.mark.parametrize(
+    ("page", "render"), [("scenario.md", scenario_markdown), ("parameters.md", parameters_markdown)]
+)
+def test_the_reference_pages_are_generated_from_the_schema(page: str, render) -> None:
+    text = (Path(__file__).resolve().parents[1] / "docs" / page).read_text(encoding="utf-8")
+    assert text == render(), f"docs/{page} is out of date: run python -m quadcrawl.sim.scenario.docs"
+
+
+def test_the_scenario_page_documents_every_key() -> None:
+    text = scenario_markdown()
+    for key in scenario_to_dict(parse_scenario(tomllib.loads(FULL_TOML), "x")):
+        assert f"| `{key}" in text, key
+    for cls in (Ramp, Step, Stones, Bricks, Box, Stairs, Wrench, RandomSteps, Push, Cart, Pulley):
+        assert f'### `type = "{cls.TYPE}"`' in text
+    assert "| `diameter` | [2 x float] | required | m | [min, max] with 0 < min <= max |" in text
+    assert "| `angle_deg` | float | required | deg | (-60, 60) |" in text
+    params = parameters_markdown()
+    assert "| `controller.slip.speed_mps` | float | `0.25` | m/s | > 0 |" in params
+    assert "| `controller.stepping.step_height_m` | float | `0.1` | m | > 0 |" in params  # HYQ_STEPPING's
+    assert "| `touchdown_ticks` | `touchdown.ticks` |" in params
+
+
+@pytest.mark.parametrize(
+    ("controller", "message"),
+    [
+        ({"kp_jiont": 300}, "controller.kp_jiont: unknown key (allowed: trunk_rate_hz, kp_joint, "),
+        ({"touchdown_ticks": 3}, "controller.touchdown_ticks was renamed controller.touchdown.ticks"),
+        ({"slip": {"speed_mps": 0}}, "controller.slip.speed_mps: must be > 0, got 0"),
+        ({"step_reflex": "on"}, "controller.step_reflex: must be true or false (sets step_reflex.enabled) or a table"),
+    ],
+)
+def test_the_controller_table_is_validated_at_load_time(controller: dict[str, Any], message: str) -> None:
+    assert error_of(minimal(controller=controller)).startswith(f"scenario 'test.toml': {message}")
+
+
+def test_a_bad_controller_key_in_a_file_names_the_file(tmp_path: Path) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text('name = "x"\nduration_s = 1\n[controller.slip]\nticks = 0\n')
+    with pytest.raises(
+        ScenarioError, match=rf"^scenario '{re.escape(str(path))}': controller\.slip\.ticks: must be >= 1"
+    ):
+        load_scenario(str(path))
+
+
+def test_the_controller_table_keeps_old_flat_keys_in_their_nested_places() -> None:
+    s = parse_scenario(minimal(controller={"step_height_m": 0.14, "step_reflex": False, "kp_com": [1, 2, 3]}), "x")
+    assert scenario_to_dict(s)["controller"] == {
+        "kp_com": [1, 2, 3],
+        "stepping": {"step_height_m": 0.14},
+        "step_reflex": {"enabled": False},
+    }
+    with pytest.raises(TypeError):
+        s.controller["stepping"]["step_height_m"] = 0.2  # type: ignore[index]
+    p = s.controller_params
+    assert p.stepping.step_height_m == 0.14 and not p.step_reflex.enabled and p.kp_com == (1.0, 2.0, 3.0)
+    assert load_scenario("step").controller_params.stepping.step_height_m == 0.15
+
+
+def test_elements_built_in_code_are_checked_too() -> None:
+    with pytest.raises(ScenarioError, match=r"^Push\.t: must be >= 0, got -1$"):
+        Push(t=-1.0, duration_s=0.3, force=(0.0, 1.0, 0.0))
+    with pytest.raises(ScenarioError, match=r"^Stones\.diameter: range \[0\.2, 0\.1\] is upside down"):
+        Stones(x=0.0, length=1.0, width=1.0, count=3, diameter=(0.2, 0.1))
+    with pytest.raises(ScenarioError, match=r"^command\.schedule\[1\]\[0\]: times must be increasing, got 1 after 2$"):
+        CommandSchedule(schedule=((2.0, 0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0)))

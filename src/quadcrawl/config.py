@@ -22,6 +22,7 @@ __all__ = [
     "HYQ_STEPPING",
     "ControllerParams",
     "HeightReflexParams",
+    "RENAMED_KEYS",
     "SIM_DT",
     "SlipParams",
     "SmartTerrainParams",
@@ -194,7 +195,9 @@ class SlipParams(Schema, path="controller.slip"):
     # 0.5 stalled the 22 deg ramp (pyramid faces 0.35 < tan 22 deg = 0.40 once a few slips had lowered mu);
     # 0.6 gives faces of 0.42
     mu_min: float = param(0.6, gt=0.0, doc="lowest friction the estimate may set")
-    mu_factor: float = param(0.8, gt=0.0, doc="the estimated friction is scaled by this before the trunk controller")
+    mu_factor: float = param(
+        0.8, gt=0.0, doc="the estimated friction is scaled by this before the trunk controller uses it"
+    )
     # off: in MuJoCo the sliding friction is not against the velocity (pyramidal cone), the estimate errs by
     # degrees and HyQ falls on the ramp
     estimate_normal: bool = param(False, doc="the slipping foot's contact normal estimated from the sliding too")
@@ -248,7 +251,11 @@ class ControllerParams(Schema, path="controller"):
         0.06, unit="m", gt=0.0, doc="d: CoM target distance from the middle of the diagonal (Fig. 6)"
     )
     body_height_m: float | None = param(
-        0.52, unit="m", ge=0.2, le=0.9, doc="h_r, CoM height above the terrain plane; unset: as at start"
+        0.52,
+        unit="m",
+        ge=0.2,
+        le=0.9,
+        doc="h_r, CoM height above the terrain plane (None in code: the height at start)",
     )
     height_follows_slope: bool = param(True, doc="h_r scaled by cos(terrain inclination) (Section III)")
     leg_reach_m: float = param(
@@ -318,7 +325,7 @@ class ControllerParams(Schema, path="controller"):
 # ----------------------------------------------------------------------------------------------------------
 _STEPPING_KEYS = frozenset(SteppingParams.__dataclass_fields__)
 _SWITCHES = ("step_reflex", "height_reflex")  # a boolean sets .enabled, a table is the group itself
-_RENAMED = {
+RENAMED_KEYS = {  # old flat key -> its key now (inside the controller table)
     "smart_threshold": "terrain.smart_threshold_m",
     "smart_gain": "terrain.smart_gain",
     "smart_exponent": "terrain.smart_exponent",
@@ -377,8 +384,8 @@ def canonical_table(table: Any, *, path: str = "controller", error: ErrorFactory
         raise error(f"{path}: must be a table, got {describe_value(table)}")
     out: dict[str, Any] = {k: _copy_tables(v) for k, v in table.items() if _alias_target(k, v) is None}
     for key, value in table.items():
-        if key in _RENAMED:
-            raise error(f"{path}.{key} was renamed {path}.{_RENAMED[key]}")
+        if key in RENAMED_KEYS:
+            raise error(f"{path}.{key} was renamed {path}.{RENAMED_KEYS[key]}")
         if key in _SWITCHES and not isinstance(value, bool | Mapping):
             raise error(
                 f"{path}.{key}: must be true or false (sets {key}.enabled) or a table, got {describe_value(value)}"

@@ -77,7 +77,8 @@ class Spec:
     """What a field allows, beyond its type. Bounds apply to each number of a vector or array.
 
     ``broadcast``: a single number stands for a vector of equal entries; ``ordered``: a pair is a
-    ``[min, max]`` range (the bounds apply to its min); ``parse``: a parser ``(value, path, error) -> value``
+    ``[min, max]`` range (the bounds apply to its min); ``layout``: what a vector's entries are, for
+    messages and docs (``"[t, vx, vy, yaw_rate]"``); ``parse``: a parser ``(value, path, error) -> value``
     that replaces the type's own (for a table another schema validates).
     """
 
@@ -90,6 +91,7 @@ class Spec:
     doc: str = ""
     broadcast: bool = False
     ordered: bool = False
+    layout: str = ""
     parse: Callable[[Any, str, ErrorFactory], Any] | None = None
 
     def bound_problem(self, value: float) -> str | None:
@@ -140,11 +142,13 @@ def param(
     doc: str = "",
     broadcast: bool = False,
     ordered: bool = False,
+    layout: str = "",
     parse: Callable[[Any, str, ErrorFactory], Any] | None = None,
 ) -> Any:
     """A schema field: ``default`` (:data:`REQUIRED` for none), its unit, bounds (``ge``/``gt`` below,
     ``le``/``lt`` above), allowed ``choices`` of a string, a one-line ``doc``; see :class:`Spec`."""
-    spec = Spec(unit, ge, gt, le, lt, tuple(choices) if choices is not None else None, doc, broadcast, ordered, parse)
+    allowed = tuple(choices) if choices is not None else None
+    spec = Spec(unit, ge, gt, le, lt, allowed, doc, broadcast, ordered, layout, parse)
     return _field(default, spec)
 
 
@@ -339,7 +343,8 @@ class _Vector(_Kind):
             return None
         got = f"{len(value)} elements" if isinstance(value, list | tuple) else describe_value(value)
         either = f"{self.item.noun} or " if spec.broadcast else ""
-        return f"must be {either}an array of {self.n} {self.item.plural}, got {got}"
+        layout = f" {spec.layout}" if spec.layout else ""
+        return f"must be {either}an array of {self.n} {self.item.plural}{layout}, got {got}"
 
     def parse(self, value, path, spec, error, default):
         if spec.broadcast and self.item._type_ok(value):
@@ -369,6 +374,8 @@ class _Vector(_Kind):
 
     def text(self, spec):
         one = self.item.text(spec)
+        if spec.layout:
+            return spec.layout
         return f"{one} or [{self.n} x {one}]" if spec.broadcast else f"[{self.n} x {one}]"
 
 
@@ -675,6 +682,7 @@ def markdown_table(rows: Sequence[Row]) -> str:
     """``rows`` as a Markdown table (key, type, default, unit, allowed, meaning)."""
     lines = ["| key | type | default | unit | allowed | meaning |", "|---|---|---|---|---|---|"]
     for r in rows:
-        cells = (f"`{r.key}`", r.type, f"`{r.default}`", r.unit, r.bounds, r.doc)
+        default = r.default if r.default in ("required", "unset") else f"`{r.default}`"
+        cells = (f"`{r.key}`", r.type, default, r.unit, r.bounds, r.doc)
         lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     return "\n".join(lines) + "\n"
