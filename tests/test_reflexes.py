@@ -15,7 +15,8 @@ from quadcrawl.interface import Command, RobotState
 from quadcrawl.planning.crawl import CrawlPlanner
 from quadcrawl.planning.state_machine import Phase
 from quadcrawl.reflexes.slip import estimate_friction, slipping
-from quadcrawl.reflexes.step_reflex import StepReflexTrajectory, frontal_impact, retraction_angle
+from quadcrawl.planning.swing import StepReflexTrajectory
+from quadcrawl.reflexes.step_reflex import frontal_impact, retraction_angle
 
 R_FLAT = np.eye(3)  # swing frame = world on flat ground, walking along +x
 ARGS = dict(threshold_n=60.0, cone_deg=60.0, lag_m=0.03)
