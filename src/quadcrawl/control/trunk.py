@@ -5,13 +5,11 @@ stance feet under unilateral and friction-cone constraints; feed-forward torques
     W_d = W_vm + W_g                                   (desired wrench on the CoM, world frame)
     W_vm = [Kp_x (x_d - x) + Kd_x (xd_d - xd) + m xdd_d ;  Kp_o e_o + Kd_o (w_d - w)]
     W_g  = [m g e_z ; 0]
-    f* = argmin |A f - W_d|_S^2 + alpha |f|^2  s.t. friction cones along each foot normal
+    f* = argmin |A f - W_d|_S^2 + alpha |f|^2  s.t. friction cones (mu) along each foot normal (GrfQp)
     tau_ff = g_j(q) - sum_i J_i^T f_i                   (leg gravity compensation minus the GRF map)
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -23,9 +21,6 @@ from quadcrawl.mathx.rotations import rotation_error
 __all__ = ["GRAVITY", "TrunkController"]
 
 GRAVITY = 9.81  # [m/s^2]
-
-
-_INSCRIBED_PYRAMID = 1.0 / math.sqrt(2.0)  # pyramid faces / cone coefficient: the inscribed pyramid [-]
 
 
 class TrunkController:
@@ -117,8 +112,9 @@ class TrunkController:
     def _contact_bounds(
         self, stance: np.ndarray, load_scale: np.ndarray, mu: np.ndarray | float | None, k_shin: int
     ) -> tuple[np.ndarray, bool, np.ndarray, np.ndarray, np.ndarray]:
-        """Stance feet (indices, and whether they are all four) and per-contact mu, f_min, f_max [N] of the QP
-        (stance feet, then the k_shin shins); mu etc. are None without contacts.
+        """Stance feet (indices, and whether they are all four) and per-contact mu (the friction cone's
+        coefficient, as GrfQp takes it), f_min, f_max [N] of the QP (stance feet, then the k_shin shins); mu etc.
+        are None without contacts.
 
         Cached: stance, load scales and mu change only at gait events and during load/unload ramps.
         """
@@ -151,9 +147,6 @@ class TrunkController:
                 mu_v += [p.friction_mu] * k_shin
                 f_min += [0.0] * k_shin  # a shin may carry nothing
                 f_max += [p.shin_f_max_n] * k_shin
-            # The friction cone |f_t| <= mu f_n as the QP's four-face pyramid: the one inscribed in the cone
-            # (faces at mu / sqrt 2), so every force the QP returns is inside the real cone, diagonals included.
-            mu_v = [m * _INSCRIBED_PYRAMID for m in mu_v]
             rows = _frozen(np.array((mu_v, f_min, f_max), dtype=float))  # its rows: read-only views
             self._bounds = (idx, legs == [0, 1, 2, 3], rows[0], rows[1], rows[2])
         self._bounds_key = key

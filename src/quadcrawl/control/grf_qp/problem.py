@@ -1,0 +1,285 @@
+"""The ground-reaction-force distribution problem of the trunk controller (Focchi et al.), as matrices.
+
+The trunk controller asks for a wrench ``W_d = [F; tau]`` (6,) [N, N m] about the CoM, world frame, to be
+shared by the k stance contacts as ground reaction forces ``f = [f_1; ...; f_k]`` (3k,) [N] (the forces the
+ground exerts on the robot, world frame). With the contact wrench map (paper: ``W = A f``)
+
+    A = [[I_3,          ..., I_3         ],
+         [[p_1 - c]x,   ..., [p_k - c]x  ]]                                   (6, 3k)
+
+the forces solve the strictly convex QP
+
+    min_f  (A f - W_d)^T S (A f - W_d) + alpha f^T f
+    s.t.   f_min_i <= n_i^T f_i <= f_max_i                (unilateral contact, load/unload ramp)
+           |t_ji^T f_i| <= (mu_i / sqrt 2) n_i^T f_i,   j = 1, 2
+
+``mu_i`` is the Coulomb coefficient of the friction cone ``|f_t| <= mu f_n`` at contact i, and the last two
+rows are the four-face pyramid inscribed in that cone: the pyramid with faces ``|t_j^T f| <= m n^T f`` has its
+edges (the diagonals t1 +- t2) at ``|f_t| = sqrt(2) m n^T f``, so ``m = mu / sqrt 2`` puts them on the cone.
+Every force the QP admits is inside the true cone; a force along a tangent axis is limited at
+``mu / sqrt 2`` (the pyramid's faces), one along a diagonal at ``mu`` (``mu / sqrt 2`` per axis). ``n_i`` is
+the unit contact normal and ``t1_i, t2_i`` are the tangents of :func:`contact_frames`.
+
+As the backends see it, the QP is the dense problem
+
+    min_f  1/2 f^T H f - a^T f     s.t.  C f >= b                             (H (3k, 3k), C (6k, 3k))
+    H = A^T S A + alpha I,   a = A^T S W_d                                     (the cost halved, less a constant)
+
+and ``C f >= b`` holds six rows per contact, block diagonal (:func:`friction_constraints`):
+
+    n.f >= f_min,   -n.f >= -f_max,   (m n - t1).f >= 0,   (m n + t1).f >= 0,
+                                      (m n - t2).f >= 0,   (m n + t2).f >= 0,   m = mu / sqrt 2.
+
+The per-contact maths is written once, on plain floats (:func:`unit_frames`, :func:`pyramid_block_values`):
+for the k <= 8 contacts of a legged robot float arithmetic beats numpy calls on tiny arrays (the constraint
+matrix is rebuilt whenever a normal or mu changes), and the numpy-facing functions (:func:`contact_frames`,
+:func:`friction_constraints`) are built on it rather than beside it, as is the controller's in-place
+workspace (:mod:`~quadcrawl.control.grf_qp.workspace`): one formula, no float "twin" of a numpy function.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from quadcrawl.errors import ConfigError
+
+__all__ = [
+    "BIG_FORCE",
+    "INSCRIBED_FACE",
+    "ROWS_PER_CONTACT",
+    "block_indices",
+    "contact_frame",
+    "contact_frames",
+    "force_rows",
+    "friction_constraints",
+    "normal_force_rhs",
+    "pyramid_block_values",
+    "skew_map",
+    "unit_frames",
+    "wrench_matrix",
+]
+
+INSCRIBED_FACE = 1.0 / math.sqrt(2.0)
+"""Face coefficient of the inscribed four-face pyramid per unit cone coefficient: ``m = mu * INSCRIBED_FACE``
+[-]."""
+
+ROWS_PER_CONTACT = 6
+"""Rows of ``C f >= b`` per contact: n.f >= f_min, -n.f >= -f_max and the four pyramid faces."""
+
+BIG_FORCE = 1e9  # [N] stands for an infinite upper normal-force bound inside the solvers
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Contact frames
+# ---------------------------------------------------------------------------------------------------------
+
+
+def unit_frames(normals: list[list[float]]) -> list[tuple[float, ...]]:
+    """Frames of k contact normals as plain floats: per contact ``(nx, ny, nz, t1x, t1y, t1z, t2x, t2y, t2z)``,
+    with n normalised here and ``t1 x t2 = n``.
+
+    The branch-free construction of Duff et al. (2017, "Building an orthonormal basis, revisited"),
+    accurate for every unit vector, including ``n = -z`` and normals in the xy plane.
+
+    Raises:
+        ValueError: a zero or non-finite normal.
+    """
+    out = []
+    for x, y, z in normals:
+        norm = math.sqrt(x * x + y * y + z * z)
+        if not (norm > 1e-12 and math.isfinite(norm)):
+            raise ValueError(f"contact normals must be finite and non-zero, got {[x, y, z]}")
+        x, y, z = x / norm, y / norm, z / norm
+        sign = math.copysign(1.0, z)
+        a = -1.0 / (sign + z)
+        b = x * y * a
+        out.append((x, y, z, 1.0 + sign * x * x * a, sign * b, -sign * x, b, sign + y * y * a, -y))
+    return out
+
+
+def contact_frames(normals: ArrayLike) -> NDArray[np.float64]:
+    """Right-handed orthonormal frames ``[t1, t2, n]`` (as columns) for k contact normals.
+
+    Args:
+        normals: (k, 3) contact normals in the world frame; normalised here (need not be unit).
+
+    Returns:
+        (k, 3, 3) array R with ``R[i] = [t1_i, t2_i, n_i]`` as columns, ``det R[i] = +1``: the frames of the
+        QP's friction pyramids (:func:`unit_frames`).
+
+    Raises:
+        ValueError: the wrong shape, or a zero or non-finite normal.
+    """
+    n = np.asarray(normals, dtype=float)
+    if n.ndim != 2 or n.shape[1] != 3:
+        raise ValueError(f"normals must have shape (k, 3), got {n.shape}")
+    rows = np.array(unit_frames(n.tolist()), dtype=float).reshape(-1, 3, 3)  # rows n, t1, t2
+    return rows[:, [1, 2, 0]].transpose(0, 2, 1).copy()
+
+
+def contact_frame(n: ArrayLike) -> NDArray[np.float64]:
+    """Right-handed orthonormal frame ``[t1, t2, n]`` (as columns) for one contact normal.
+
+    Args:
+        n: (3,) contact normal in the world frame; normalised here.
+
+    Returns:
+        (3, 3) rotation whose columns are the tangents t1, t2 and the unit normal n (t1 x t2 = n).
+    """
+    v = np.asarray(n, dtype=float)
+    if v.shape != (3,):
+        raise ValueError(f"normal must have shape (3,), got {v.shape}")
+    return contact_frames(v[None, :])[0]
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Wrench map A
+# ---------------------------------------------------------------------------------------------------------
+
+
+_SKEW_MAP_CACHE: dict[int, NDArray[np.float64]] = {}
+
+# [r]x = [[0, -z, y], [z, 0, -x], [-y, x, 0]]: (row, column, component of r, sign) of its non-zero entries
+_SKEW_PATTERN = ((0, 1, 2, -1.0), (0, 2, 1, 1.0), (1, 0, 2, 1.0), (1, 2, 0, -1.0), (2, 0, 1, -1.0), (2, 1, 0, 1.0))
+
+
+def skew_map(k: int) -> NDArray[np.float64]:
+    """Matrix M (9k, 3k) of the skew blocks of A: ``A[3:].ravel() = M @ r.ravel()`` for r (k, 3), A (6, 3k).
+
+    Each row of M holds one ``+-1`` (or none), so ``M @ r`` copies (and signs) entries of r exactly; one
+    matrix-vector product is cheaper than a fancy-indexed scatter for the small k of the control loop.
+    Cached per k, read-only.
+    """
+    M = _SKEW_MAP_CACHE.get(k)
+    if M is None:
+        M = np.zeros((9 * k, 3 * k))
+        for i in range(k):
+            for row, col, comp, sign in _SKEW_PATTERN:
+                M[row * 3 * k + 3 * i + col, 3 * i + comp] = sign
+        M.flags.writeable = False
+        _SKEW_MAP_CACHE[k] = M
+    return M
+
+
+def force_rows(k: int) -> NDArray[np.float64]:
+    """Top rows of A, ``[I3, ..., I3]`` (3, 3k): the total force of the k contact forces."""
+    return np.tile(np.eye(3), k)
+
+
+def wrench_matrix(contacts_rel_com: ArrayLike) -> NDArray[np.float64]:
+    """Contact wrench map A of ``W = A f`` (Focchi et al., trunk controller).
+
+    Args:
+        contacts_rel_com: (k, 3) contact positions relative to the CoM, ``p_i - c``, world frame [m].
+
+    Returns:
+        (6, 3k) matrix ``[[I3, ..., I3], [[p_1 - c]x, ..., [p_k - c]x]]`` mapping stacked forces [N] to the
+        wrench [N; N m] about the CoM.
+    """
+    r = np.asarray(contacts_rel_com, dtype=float)
+    if r.ndim != 2 or r.shape[1] != 3:
+        raise ValueError(f"contacts_rel_com must have shape (k, 3), got {r.shape}")
+    k = r.shape[0]
+    A = np.empty((6, 3 * k))
+    A[:3] = force_rows(k)
+    skew_map(k).dot(r.reshape(-1), out=A[3:].reshape(-1))
+    return A
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Friction pyramid and normal-force bounds: C f >= b
+# ---------------------------------------------------------------------------------------------------------
+
+
+def pyramid_block_values(normals: list[list[float]], mu: list[float]) -> list[float]:
+    """Entries of the diagonal blocks of C, contact by contact, row by row (6 rows x 3 per contact).
+
+    Args:
+        normals: k contact normals [x, y, z], world frame (normalised here).
+        mu: k cone coefficients [-]; the pyramid's faces are at ``mu * INSCRIBED_FACE``.
+
+    Raises:
+        ValueError: a zero or non-finite normal, or a non-finite mu.
+        ConfigError: a negative mu.
+    """
+    vals: list[float] = []
+    add = vals.extend
+    for (x, y, z, t1x, t1y, t1z, t2x, t2y, t2z), m in zip(unit_frames(normals), mu, strict=True):
+        if not math.isfinite(m):
+            raise ValueError(f"mu must be finite, got {m}")
+        if m < 0.0:
+            raise ConfigError(f"mu must be >= 0, got {m}")
+        face = m * INSCRIBED_FACE
+        mx, my, mz = face * x, face * y, face * z
+        # fmt: off
+        add((
+            x, y, z,  # n.f >= f_min
+            -x, -y, -z,  # -n.f >= -f_max
+            mx - t1x, my - t1y, mz - t1z,  # (m n - t1).f >= 0
+            mx + t1x, my + t1y, mz + t1z,  # (m n + t1).f >= 0
+            mx - t2x, my - t2y, mz - t2z,  # (m n - t2).f >= 0
+            mx + t2x, my + t2y, mz + t2z,  # (m n + t2).f >= 0
+        ))
+        # fmt: on
+    return vals
+
+
+_BLOCK_INDEX_CACHE: dict[int, NDArray[np.intp]] = {}
+
+
+def block_indices(k: int) -> NDArray[np.intp]:
+    """Flat indices into C (6k, 3k) of its diagonal blocks, in the order of :func:`pyramid_block_values`."""
+    idx = _BLOCK_INDEX_CACHE.get(k)
+    if idx is None:
+        i, j, c = np.meshgrid(np.arange(k), np.arange(ROWS_PER_CONTACT), np.arange(3), indexing="ij")
+        idx = ((ROWS_PER_CONTACT * i + j) * 3 * k + 3 * i + c).ravel()
+        idx.flags.writeable = False
+        _BLOCK_INDEX_CACHE[k] = idx
+    return idx
+
+
+def normal_force_rhs(b_rows: NDArray[np.float64], f_min: list[float], f_max: list[float]) -> None:
+    """Write the normal-force bounds of ``b`` into ``b_rows`` (k, 6) (a view of b): ``f_min`` and
+    ``-f_max`` (an infinite ``f_max`` as :data:`BIG_FORCE`); the pyramid rows are left as they are (zero)."""
+    b_rows[:, 0] = f_min
+    b_rows[:, 1] = [-min(hi, BIG_FORCE) for hi in f_max]  # NaN stays NaN, as in np.minimum
+
+
+def friction_constraints(
+    normals: ArrayLike, mu: ArrayLike, f_min: ArrayLike, f_max: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Unilateral, load-bound and inscribed friction-pyramid constraints as ``C f >= b``.
+
+    Per contact i, with frame ``[t1, t2, n] = contact_frame(n_i)`` and ``m = mu_i / sqrt 2``, the six rows are
+    ``n.f >= f_min``, ``-n.f >= -f_max``, ``(m n -+ t1).f >= 0``, ``(m n -+ t2).f >= 0``: the four-face pyramid
+    inscribed in the cone ``|f_t| <= mu n.f``.
+
+    Args:
+        normals: (k, 3) contact normals, world frame (normalised here).
+        mu: (k,) or scalar friction-cone coefficients [-], >= 0.
+        f_min: (k,) or scalar lower bounds on the normal force [N].
+        f_max: (k,) or scalar upper bounds on the normal force [N] (``inf`` allowed).
+
+    Returns:
+        C (6k, 3k) and b (6k,), rows ordered contact by contact.
+
+    Raises:
+        ValueError: the wrong shapes, a zero or non-finite normal, a non-finite mu.
+        ConfigError: a negative mu.
+    """
+    n = np.asarray(normals, dtype=float)
+    if n.ndim != 2 or n.shape[1] != 3:
+        raise ValueError(f"normals must have shape (k, 3), got {n.shape}")
+    k = n.shape[0]
+
+    def per_contact(v: ArrayLike) -> list[float]:
+        return np.broadcast_to(np.asarray(v, dtype=float), (k,)).tolist()
+
+    C = np.zeros((ROWS_PER_CONTACT * k, 3 * k))
+    C.ravel()[block_indices(k)] = pyramid_block_values(n.tolist(), per_contact(mu))
+    b = np.zeros(ROWS_PER_CONTACT * k)
+    normal_force_rhs(b.reshape(k, ROWS_PER_CONTACT), per_contact(f_min), per_contact(f_max))
+    return C, b

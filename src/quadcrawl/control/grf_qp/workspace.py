@@ -1,0 +1,161 @@
+"""Preallocated matrices of the GRF QP for one problem size, and what is cached between control ticks.
+
+The dense QP a backend solves (see :mod:`quadcrawl.control.grf_qp.problem`):
+
+    min_f  1/2 f^T H f - a^T f     s.t.  C f >= b,     H = A^T S A + alpha I,  a = A^T S W_d
+
+Per tick only the contact positions and the desired wrench change; the constraint matrix C (normals and mu),
+its right-hand side b (the normal-force bounds) and the S and alpha blocks change at gait events and during
+load ramps, so they are rebuilt only when their inputs differ from the cached ones.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from quadcrawl.control.grf_qp.problem import (
+    ROWS_PER_CONTACT,
+    block_indices,
+    force_rows,
+    normal_force_rhs,
+    pyramid_block_values,
+    skew_map,
+)
+
+__all__ = ["Workspace"]
+
+
+class Workspace:
+    """The matrices of the QP with k contacts, filled in place, and the keys of what they were built for.
+
+    What the backends read: ``H`` (n, n), ``a`` (n,), ``C`` (m, n), ``Ct`` (its (n, m) transpose, a view),
+    ``b`` (m,), ``n = 3k``, ``m = 6k``, and ``backend_state``, where a backend keeps what it reuses between
+    calls (its own arrays, a solver object); a workspace belongs to one :class:`~.GrfQp`, hence one backend.
+
+    ``A`` and ``SA`` (= S A) are the top rows of ``AA = [A; alpha I]`` and ``SAA = [S A; I]``, so that one
+    product ``AA^T SAA = A^T S A + alpha I`` gives the Hessian. Their constant blocks are rewritten only when
+    S or alpha change; the skew blocks (the contact positions) are filled on every call.
+    """
+
+    __slots__ = (
+        "A",
+        "AA",
+        "SA",
+        "SAA",
+        "A_bot",
+        "SA_bot",
+        "M",
+        "MS",
+        "H",
+        "a",
+        "Ha",
+        "Ha_ones",
+        "b",
+        "b_rows",
+        "C",
+        "Ct",
+        "c_idx",
+        "key",
+        "b_key",
+        "s_key",
+        "alpha",
+        "alpha_diag",
+        "n",
+        "m",
+        "backend_state",
+    )
+
+    def __init__(self, k: int) -> None:
+        self.n = 3 * k
+        self.m = ROWS_PER_CONTACT * k
+        self.AA = np.zeros((6 + self.n, self.n))
+        self.A = self.AA[:6]  # (6, n) views
+        self.A[:3, :] = force_rows(k)
+        self.SAA = np.zeros((6 + self.n, self.n))
+        self.alpha_diag = self.AA[6:].reshape(-1)[:: self.n + 1]  # view on the diagonal of the alpha I block
+        self.SAA[6:] = np.eye(self.n)
+        self.SA = self.SAA[:6]
+        self.A_bot = self.AA[3:6].reshape(-1)  # flat views on the skew blocks
+        self.SA_bot = self.SAA[3:6].reshape(-1)
+        self.M = skew_map(k)  # A_bot = M @ r.ravel()
+        self.MS = np.empty_like(self.M)  # SA_bot = MS @ r.ravel() (M with the torque weights)
+        self.Ha = np.empty(self.n * self.n + self.n)  # H and a in one buffer: one sum checks both are finite
+        self.Ha_ones = np.ones(self.Ha.size)
+        self.H = self.Ha[: self.n * self.n].reshape(self.n, self.n)  # contiguous views
+        self.a = self.Ha[self.n * self.n :]
+        self.b = np.zeros(self.m)  # pyramid rows stay 0
+        self.b_rows = self.b.reshape(k, ROWS_PER_CONTACT)
+        self.C = np.zeros((self.m, self.n))  # off-diagonal blocks stay 0
+        self.c_idx = block_indices(k)
+        self.Ct = self.C.T  # (n, m) view, what quadprog expects
+        self.key: tuple[bytes, list[float]] | None = None  # normals and mu the cached C was built for
+        self.b_key: tuple[list[float], list[float]] | None = None  # f_min, f_max the cached b was built for
+        self.s_key: bytes | None = None  # weights the S blocks were built for
+        self.alpha: float | None = None  # alpha the alpha I block was built for
+        self.backend_state: Any = None
+
+    def fill(
+        self,
+        w_d: NDArray[np.float64],
+        r: NDArray[np.float64],
+        normals: NDArray[np.float64],
+        mu: list[float],
+        f_min: list[float],
+        f_max: list[float],
+        s: NDArray[np.float64],
+        s_bytes: bytes,
+        alpha: float,
+    ) -> bool:
+        """Write the QP for these inputs into H, a, C and b; C, b and the S and alpha blocks only where their
+        inputs changed since the last call.
+
+        Args:
+            w_d: (6,) desired wrench [N; N m].
+            r: (k, 3) contact positions relative to the CoM [m].
+            normals: (k, 3), or (3,) shared, contact normals (normalised here).
+            mu: k friction-cone coefficients [-] (the pyramid's faces at ``mu / sqrt 2``).
+            f_min, f_max: k bounds of the normal forces [N] (``inf`` allowed for f_max).
+            s: (6,) diagonal of S; ``s_bytes`` is ``s.tobytes()``, the cache key of its blocks.
+            alpha: regularisation weight, > 0.
+
+        Returns:
+            False when the problem is not finite: a zero or non-finite normal, a non-finite mu, or NaN or inf
+            in r, s, alpha or w_d (the workspace must then not be solved).
+
+        Raises:
+            ConfigError: a negative mu.
+        """
+        # C (6k, 3k): normals and mu
+        key = (normals.tobytes(), mu)
+        if key != self.key:
+            rows = normals.tolist() if normals.ndim == 2 else [normals.tolist()] * (self.n // 3)
+            self.key = None
+            try:
+                self.C.ravel()[self.c_idx] = pyramid_block_values(rows, mu)
+            except ValueError:
+                return False
+            self.key = key
+        # b: f_min <= n.f <= f_max, the pyramid rows are 0
+        b_key = (f_min, f_max)
+        if b_key != self.b_key:
+            normal_force_rhs(self.b_rows, f_min, f_max)
+            self.b_key = b_key
+        # the S and alpha blocks
+        if s_bytes != self.s_key:
+            self.SA[:3, :] = self.A[:3, :] * s[:3, None]  # S_F [I3 ... I3]
+            np.multiply(self.M, np.repeat(s[3:], self.n)[:, None], out=self.MS)  # row 3 n + j: weight s[3 + j]
+            self.s_key = s_bytes
+        if alpha != self.alpha:
+            self.alpha_diag[:] = alpha
+            self.alpha = alpha
+        # W = A f; H = A^T S A + alpha I = [A; alpha I]^T [S A; I]; linear term a = A^T S W_d.
+        r_flat = r.reshape(-1)
+        self.M.dot(r_flat, out=self.A_bot)  # skew blocks [p_i - c]x
+        self.MS.dot(r_flat, out=self.SA_bot)  # their rows scaled by the torque weights
+        self.AA.T.dot(self.SAA, out=self.H)
+        w_d.dot(self.SA, out=self.a)
+        return math.isfinite(self.Ha.dot(self.Ha_ones))  # NaN or inf in any entry of H or a
