@@ -8,14 +8,18 @@ import sys
 
 import numpy as np
 import pytest
+import quadprog
 
 from quadcrawl.control.grf_qp import (
+    SOLVERS,
     GrfQp,
     contact_frame,
     contact_frames,
     friction_constraints,
     wrench_matrix,
 )
+from quadcrawl.control.grf_qp.backends import solve_function
+from quadcrawl.control.grf_qp.workspace import Workspace
 from quadcrawl.errors import ConfigError
 
 MASS = 85.0  # [kg] HyQ
@@ -28,6 +32,7 @@ WEIGHT_WRENCH = np.array([0.0, 0.0, MASS * G, 0.0, 0.0, 0.0])  # [N; N m]
 WEIGHTS = np.array([1.0, 1.0, 1.0, 10.0, 10.0, 10.0])
 ALPHA = 1e-3
 RESIDUAL_TOL = 1e-6  # [N]
+FACE = 1.0 / np.sqrt(2.0)  # the inscribed pyramid's faces per unit cone coefficient [-]
 
 OPTIONAL_SOLVERS = [
     pytest.param(
@@ -42,6 +47,22 @@ ALL_SOLVERS = ["quadprog", *OPTIONAL_SOLVERS]
 def _cost(A, f, w_d, s, alpha):
     e = A @ f - w_d
     return e @ (s * e) + alpha * f @ f
+
+
+def _check_forces(forces, normals, mu, f_min, f_max, tol=RESIDUAL_TOL):
+    """Residuals of every force: inside the circular cone |f_t| <= mu n.f, inside the inscribed pyramid
+    |t_j.f| <= (mu / sqrt 2) n.f (both from the frames, independently of C), within f_min <= n.f <= f_max,
+    and C f >= b of friction_constraints."""
+    k = forces.shape[0]
+    normals = np.broadcast_to(np.asarray(normals, dtype=float), (k, 3))
+    mu, f_min, f_max = (np.broadcast_to(np.asarray(v, dtype=float), (k,)) for v in (mu, f_min, f_max))
+    local = np.einsum("kji,kj->ki", contact_frames(normals), forces)  # [t1.f, t2.f, n.f]
+    fn = local[:, 2]
+    assert np.all(np.hypot(local[:, 0], local[:, 1]) <= mu * fn + tol), "outside the friction cone"
+    assert np.all(np.abs(local[:, :2]) <= (FACE * mu * fn)[:, None] + tol), "outside the pyramid"
+    assert np.all(fn >= f_min - tol) and np.all(fn <= f_max + tol), "normal force out of bounds"
+    C, b = friction_constraints(normals, mu, f_min, f_max)
+    assert np.min(C @ forces.ravel() - b) >= -tol
 
 
 def _random_instance(rng, k=4, lateral=30.0):
@@ -116,7 +137,8 @@ def test_wrench_matrix_closed_form(k):
 
 
 def test_friction_constraints_membership():
-    """Forces inside the pyramid satisfy C f >= b; forces outside violate at least one row."""
+    """Forces inside the pyramid inscribed in the cone (faces at mu / sqrt 2) satisfy C f >= b; forces outside
+    violate at least one row."""
     rng = np.random.default_rng(1)
     k, mu = 4, 0.6
     normals = rng.normal(size=(k, 3))
@@ -126,16 +148,43 @@ def test_friction_constraints_membership():
     R = contact_frames(normals)
     for _ in range(200):
         fn = rng.uniform(5.0, 500.0, size=k)
-        tang = rng.uniform(-mu, mu, size=(k, 2)) * fn[:, None]
+        tang = rng.uniform(-FACE * mu, FACE * mu, size=(k, 2)) * fn[:, None]
         local = np.column_stack((tang, fn))
         f_in = np.einsum("kij,kj->ki", R, local).ravel()
         assert np.all(C @ f_in - b >= -1e-9)
         bad = local.copy()
-        bad[0, rng.integers(2)] = 1.05 * mu * fn[0] * rng.choice([-1.0, 1.0])  # outside the pyramid
+        bad[0, rng.integers(2)] = 1.05 * FACE * mu * fn[0] * rng.choice([-1.0, 1.0])  # outside the pyramid
         f_out = np.einsum("kij,kj->ki", R, bad).ravel()
         assert np.any(C @ f_out - b < 0.0)
     too_much = np.einsum("kij,kj->ki", R, np.tile([0.0, 0.0, 600.0], (k, 1))).ravel()
     assert np.any(C @ too_much - b < 0.0)
+
+
+def test_friction_constraints_pyramid_inscribed_in_the_cone():
+    """mu is the cone's coefficient: the pyramid's edges (tangent diagonals) lie on the cone |f_t| = mu n.f,
+    its faces (tangent axes) at mu / sqrt 2; so along an axis the cone's boundary is outside the pyramid."""
+    mu, fn = 0.7, 200.0
+    n = np.array([0.2, -0.1, 1.0]) / np.linalg.norm([0.2, -0.1, 1.0])
+    C, b = friction_constraints(n[None, :], mu, 0.0, np.inf)
+    R = contact_frame(n)
+    pyramid = slice(2, 6)
+    for angle in np.linspace(0.0, 2.0 * np.pi, 72, endpoint=False):
+        u = np.array([np.cos(angle), np.sin(angle)])
+        on_cone = R @ np.array([*(mu * fn * u), fn])  # |f_t| = mu n.f
+        rows = (C @ on_cone - b)[pyramid]
+        diagonal = np.isclose(abs(u[0]), abs(u[1]))
+        if diagonal:  # an edge of the pyramid: two faces active, each axis at mu / sqrt 2
+            assert np.min(rows) == pytest.approx(0.0, abs=1e-9) and np.all(rows >= -1e-9)
+            assert np.sum(np.abs(rows) < 1e-9) == 2
+        else:  # strictly between the edges the cone is outside the pyramid
+            assert np.min(rows) < -1e-6
+    for t in range(2):  # along an axis the limit is mu / sqrt 2: on the face, and beyond it outside
+        local = np.array([0.0, 0.0, fn])
+        local[t] = FACE * mu * fn
+        rows = (C @ (R @ local) - b)[pyramid]
+        assert np.min(rows) == pytest.approx(0.0, abs=1e-9)
+        local[t] *= 1.001
+        assert np.min((C @ (R @ local) - b)[pyramid]) < 0.0
 
 
 # --- QP solutions --------------------------------------------------------------------------------------
@@ -146,8 +195,7 @@ def test_weight_only_four_feet(solver):
     qp = GrfQp(solver)
     sol = qp.solve(WEIGHT_WRENCH, FEET_REL_COM, Z, 0.8, 5.0, 2000.0, WEIGHTS, ALPHA)
     assert sol.status == "optimal" and sol.ok
-    C, b = friction_constraints(np.tile(Z, (4, 1)), 0.8, 5.0, 2000.0)
-    assert np.all(C @ sol.forces.ravel() - b >= -RESIDUAL_TOL)
+    _check_forces(sol.forces, Z, 0.8, 5.0, 2000.0)
     # The regularisation pulls the wrench below W_d by about alpha * |f| / S: a few alpha * mg.
     assert np.linalg.norm(sol.wrench_error) <= 10.0 * ALPHA * MASS * G
     np.testing.assert_allclose(sol.forces[:, 2], MASS * G / 4, rtol=1e-3)  # symmetric stance
@@ -173,9 +221,9 @@ def test_random_instances_feasible_and_optimal(solver, k):
         f_max = rng.uniform(200.0, 1000.0, size=k)
         sol = qp.solve(w_d, r, normals, mu, f_min, f_max, WEIGHTS, ALPHA)
         assert sol.status == "optimal"
+        _check_forces(sol.forces, normals, mu, f_min, f_max)
         C, b = friction_constraints(normals, mu, f_min, f_max)
         f = sol.forces.ravel()
-        assert np.min(C @ f - b) >= -RESIDUAL_TOL
         A = wrench_matrix(r)
         cost = _cost(A, f, w_d, WEIGHTS, ALPHA)
         assert sol.cost == pytest.approx(cost, rel=1e-9, abs=1e-9)
@@ -189,30 +237,123 @@ def test_random_instances_feasible_and_optimal(solver, k):
 
 @pytest.mark.parametrize("solver", OPTIONAL_SOLVERS)
 def test_solvers_agree_with_quadprog(solver):
+    """Every backend finds quadprog's forces and cost (the QP is strictly convex: one minimiser)."""
     rng = np.random.default_rng(7)
     ref, other = GrfQp("quadprog"), GrfQp(solver)
+    n_on_cone = 0
     for i in range(100):
         k = 3 + i % 2
         r, normals, w_d = _random_instance(rng, k, lateral=200.0)  # some instances hit the friction cone
-        a = ref.solve(w_d, r, normals, 0.8, 5.0, 1500.0, WEIGHTS, ALPHA)
-        b = other.solve(w_d, r, normals, 0.8, 5.0, 1500.0, WEIGHTS, ALPHA)
+        mu = rng.uniform(0.3, 1.0, size=k) if i % 3 else 0.8
+        f_max = np.where(rng.random(k) < 0.1, 0.0, 1500.0)  # now and then an unloaded leg
+        f_min = np.minimum(5.0, f_max)
+        a = ref.solve(w_d, r, normals, mu, f_min, f_max, WEIGHTS, ALPHA)
+        b = other.solve(w_d, r, normals, mu, f_min, f_max, WEIGHTS, ALPHA)
         assert a.status == b.status == "optimal"
         np.testing.assert_allclose(b.forces, a.forces, atol=1e-3)
+        assert b.cost == pytest.approx(a.cost, rel=1e-7, abs=1e-7)
+        _check_forces(b.forces, normals, mu, f_min, f_max)
+        local = np.einsum("kji,kj->ki", contact_frames(normals), a.forces)
+        n_on_cone += int(np.any(np.abs(local[:, :2]) > (FACE * np.asarray(mu) * local[:, 2])[..., None] - 1e-6))
+    assert n_on_cone >= 10  # the friction constraints were active in a good share of the instances
+
+
+@pytest.mark.parametrize("solver", ALL_SOLVERS)
+def test_backend_kkt_residuals(solver):
+    """Each backend's solution and multipliers satisfy the KKT conditions of min 1/2 x^T H x - a^T x,
+    C x >= b: stationarity H x - a = C^T z, z >= 0, primal feasibility and complementarity."""
+    rng = np.random.default_rng(11)
+    backend = solve_function(solver)
+    n_active = 0
+    for i in range(60):
+        k = (1, 2, 3, 4)[i % 4]
+        r, normals, w_d = _random_instance(rng, k, lateral=300.0)
+        ws = Workspace(k)
+        mu = rng.uniform(0.3, 1.0, size=k).tolist()
+        f_min = rng.uniform(0.0, 20.0, size=k).tolist()
+        f_max = rng.uniform(150.0, 1000.0, size=k).tolist()
+        assert ws.fill(w_d, r, normals, mu, f_min, f_max, WEIGHTS, WEIGHTS.tobytes(), ALPHA)
+        x, z, status, iterations = backend(ws)
+        assert status == "optimal" and iterations >= 0
+        assert x.shape == (3 * k,) and z.shape == (6 * k,)
+        scale = 1.0 + np.abs(ws.a).max()
+        slack = ws.C @ x - ws.b
+        assert np.min(slack) >= -RESIDUAL_TOL  # primal feasibility [N]
+        assert np.min(z) >= -1e-7 * scale  # dual feasibility
+        np.testing.assert_allclose(ws.H @ x - ws.a, ws.C.T @ z, atol=1e-6 * scale)  # stationarity
+        assert np.max(np.abs(z * slack)) <= 1e-6 * scale  # complementarity
+        n_active += int(np.any(z.reshape(k, 6)[:, 2:] > 1e-6 * scale))  # a pyramid face carried a multiplier
+    assert n_active >= 5
+
+
+def test_workspace_matches_the_closed_form():
+    """The in-place, cached build of the workspace gives H = A^T S A + alpha I, a = A^T S W_d and C, b of
+    friction_constraints, also after its inputs change one at a time (cache invalidation)."""
+    rng = np.random.default_rng(5)
+    k = 4
+    ws = Workspace(k)
+    r, normals, w_d = _random_instance(rng, k)
+    mu, f_min, f_max, s, alpha = [0.8] * k, [5.0] * k, [1500.0] * k, WEIGHTS.copy(), ALPHA
+    for change in ("none", "r", "normals", "mu", "bounds", "weights", "alpha", "shared_normal"):
+        if change == "r":
+            r = r + rng.normal(scale=0.05, size=r.shape)
+            w_d = w_d + rng.normal(scale=10.0, size=6)
+        elif change == "normals":
+            normals = _random_instance(rng, k)[1]
+        elif change == "mu":
+            mu = rng.uniform(0.2, 1.0, size=k).tolist()
+        elif change == "bounds":
+            f_min, f_max = rng.uniform(0.0, 10.0, size=k).tolist(), [np.inf, 300.0, 800.0, 1200.0]
+        elif change == "weights":
+            s = rng.uniform(0.5, 20.0, size=6)
+        elif change == "alpha":
+            alpha = 1e-2
+        elif change == "shared_normal":
+            normals = np.array([0.1, 0.0, 1.0]) / np.linalg.norm([0.1, 0.0, 1.0])
+        assert ws.fill(w_d, r, normals, mu, f_min, f_max, s, s.tobytes(), alpha)
+        A = wrench_matrix(r)
+        np.testing.assert_allclose(ws.H, A.T @ np.diag(s) @ A + alpha * np.eye(3 * k), rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(ws.a, A.T @ (s * w_d), rtol=1e-13, atol=1e-9)
+        C, b = friction_constraints(np.broadcast_to(normals, (k, 3)), mu, f_min, f_max)
+        np.testing.assert_array_equal(ws.C, C)
+        np.testing.assert_array_equal(ws.b, b)
+    bad = normals.copy()
+    bad[...] = 0.0
+    assert not ws.fill(w_d, r, bad, mu, f_min, f_max, s, s.tobytes(), alpha)  # zero normal
+    r_nan = r.copy()
+    r_nan[0, 0] = np.nan
+    assert not ws.fill(w_d, r_nan, normals, mu, f_min, f_max, s, s.tobytes(), alpha)
 
 
 @pytest.mark.parametrize("solver", ALL_SOLVERS)
 def test_friction_cone_active(solver):
-    """A lateral force above mu * weight puts every foot on the pyramid edge; residuals still hold."""
+    """A lateral force along a tangent axis above what friction holds puts every foot on the pyramid's face,
+    which is at mu / sqrt 2 for the cone coefficient mu; residuals still hold."""
     mu = 0.5
     w_d = WEIGHT_WRENCH + np.array([800.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # > mu * m g = 417 N
     sol = GrfQp(solver).solve(w_d, FEET_REL_COM, Z, mu, 0.0, 2000.0, WEIGHTS, ALPHA)
     assert sol.status == "optimal"
-    C, b = friction_constraints(np.tile(Z, (4, 1)), mu, 0.0, 2000.0)
-    assert np.min(C @ sol.forces.ravel() - b) >= -RESIDUAL_TOL
+    _check_forces(sol.forces, Z, mu, 0.0, 2000.0)
     f = sol.forces
-    np.testing.assert_allclose(f[:, 0], mu * f[:, 2], rtol=1e-5, atol=1e-5)  # t.f = mu n.f (x face)
+    np.testing.assert_allclose(f[:, 0], FACE * mu * f[:, 2], rtol=1e-5, atol=1e-5)  # t1.f = mu / sqrt 2 n.f
     assert np.all(f[:, 2] > 10.0)  # every foot loaded (front/hind shares differ: lateral force pitches)
     assert sol.wrench[0] < 800.0 - 100.0  # the demanded lateral force cannot be met
+
+
+@pytest.mark.parametrize("solver", ALL_SOLVERS)
+def test_friction_cone_diagonal_reaches_the_cone(solver):
+    """Pushed along a tangent diagonal beyond friction, every foot sits on a pyramid edge: mu / sqrt 2 n.f
+    per axis, hence |f_t| = mu n.f, on the cone of coefficient mu (the pyramid is inscribed, not smaller)."""
+    mu = 0.6
+    push = 1500.0 / np.sqrt(2.0)
+    w_d = WEIGHT_WRENCH + np.array([push, push, 0.0, 0.0, 0.0, 0.0])
+    sol = GrfQp(solver).solve(w_d, FEET_REL_COM, Z, mu, 0.0, 2000.0, WEIGHTS, ALPHA)
+    assert sol.status == "optimal"
+    _check_forces(sol.forces, Z, mu, 0.0, 2000.0)
+    f = sol.forces
+    np.testing.assert_allclose(f[:, 0], FACE * mu * f[:, 2], rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(f[:, 1], FACE * mu * f[:, 2], rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(np.hypot(f[:, 0], f[:, 1]), mu * f[:, 2], rtol=1e-5, atol=1e-5)
 
 
 @pytest.mark.parametrize("solver", ALL_SOLVERS)
@@ -224,11 +365,13 @@ def test_unloaded_leg_gets_zero_force(solver):
     assert sol.status == "optimal"
     np.testing.assert_array_equal(sol.forces[2], 0.0)
     assert np.all(sol.forces[[0, 1, 3], 2] >= 5.0 - RESIDUAL_TOL)
+    _check_forces(sol.forces, Z, 0.8, f_min, f_max)
     # Ramp: a small f_max bounds the leg's normal force.
     f_max[2] = 20.0
     sol = qp.solve(WEIGHT_WRENCH, FEET_REL_COM, Z, 0.8, f_min, f_max, WEIGHTS, ALPHA)
     assert sol.status == "optimal"
     assert 0.0 <= sol.forces[2, 2] <= 20.0 + RESIDUAL_TOL
+    _check_forces(sol.forces, Z, 0.8, f_min, f_max)
     # All legs unloaded.
     sol = qp.solve(WEIGHT_WRENCH, FEET_REL_COM, Z, 0.8, 0.0, 0.0, WEIGHTS, ALPHA)
     assert sol.status == "optimal"
@@ -260,6 +403,14 @@ def test_infeasible_bounds_fall_back(solver, caplog):
     assert good.forces[2, 2] > 150.0
     assert sol.forces[2, 2] == pytest.approx(100.0)  # clipped to f_max
     assert sol.forces[3, 2] == pytest.approx(150.0)
+    _check_forces(sol.forces, Z, 0.8, 0.0, f_max)  # inside each cone and pyramid
+    # A tighter mu clips the previous tangential forces onto the new pyramid's faces (mu / sqrt 2).
+    lateral = qp.solve(WEIGHT_WRENCH + [300.0, 0, 0, 0, 0, 0], FEET_REL_COM, Z, 0.8, 5.0, 1500.0, WEIGHTS, ALPHA)
+    assert lateral.ok and np.all(lateral.forces[:, 0] > 0.05 * lateral.forces[:, 2])
+    sol = qp.solve(WEIGHT_WRENCH, FEET_REL_COM, Z, 0.05, f_min, f_max, WEIGHTS, ALPHA)
+    assert sol.status == "infeasible"
+    _check_forces(sol.forces, Z, 0.05, 0.0, f_max)
+    np.testing.assert_allclose(sol.forces[:, 0], FACE * 0.05 * sol.forces[:, 2], rtol=1e-12)
     # Without a previous solution of the same size: zero forces.
     sol = GrfQp(solver).solve(WEIGHT_WRENCH, FEET_REL_COM, Z, 0.8, f_min, f_max, WEIGHTS, ALPHA)
     assert sol.status == "infeasible"
@@ -277,17 +428,24 @@ def test_zero_friction_gives_normal_forces(solver):
     assert np.all(sol.forces[:, 2] >= -RESIDUAL_TOL)  # the pyramid keeps the contact unilateral
 
 
-def test_solver_failure_falls_back(monkeypatch):
-    """The solver reporting inconsistent constraints gives status "infeasible" and the previous forces."""
+@pytest.mark.parametrize(
+    ("message", "status"),
+    [
+        ("constraints are inconsistent, no solution", "infeasible"),
+        ("matrix G is not positive definite", "solver_error"),
+    ],
+)
+def test_solver_failure_falls_back(monkeypatch, message, status):
+    """quadprog raising gives the matching status and the previous forces."""
     qp = GrfQp("quadprog")
     good = qp.solve(WEIGHT_WRENCH, FEET_REL_COM, Z, 0.8, 5.0, 1500.0, WEIGHTS, ALPHA)
 
     def fail(*args, **kwargs):
-        raise ValueError("constraints are inconsistent, no solution")
+        raise ValueError(message)
 
-    monkeypatch.setattr(qp._module, "solve_qp", fail)
+    monkeypatch.setattr(quadprog, "solve_qp", fail)
     sol = qp.solve(WEIGHT_WRENCH, FEET_REL_COM, Z, 0.8, 5.0, 1500.0, WEIGHTS, ALPHA)
-    assert sol.status == "infeasible"
+    assert sol.status == status and not sol.ok
     np.testing.assert_allclose(sol.forces, good.forces, atol=1e-9)
 
 
@@ -315,13 +473,15 @@ def test_forces_are_read_only_and_constraint_cache_follows_normals():
         sol.forces[0, 0] = 1.0
     tilted = np.array([np.sin(0.3), 0.0, np.cos(0.3)])
     sol2 = qp.solve(WEIGHT_WRENCH, FEET_REL_COM, tilted, 0.1, 5.0, 1500.0, WEIGHTS, ALPHA)
-    C, b = friction_constraints(np.tile(tilted, (4, 1)), 0.1, 5.0, 1500.0)
-    assert np.min(C @ sol2.forces.ravel() - b) >= -RESIDUAL_TOL  # C rebuilt for the new normal and mu
+    assert sol2.ok
+    _check_forces(sol2.forces, tilted, 0.1, 5.0, 1500.0)  # C rebuilt for the new normal and mu
 
 
 def test_config_errors():
     with pytest.raises(ConfigError, match="solver"):
         GrfQp("gurobi")
+    with pytest.raises(ConfigError, match="gurobi"):
+        solve_function("gurobi")
     qp = GrfQp()
     with pytest.raises(ConfigError, match="alpha"):
         qp.solve(WEIGHT_WRENCH, FEET_REL_COM, Z, alpha=0.0)
@@ -335,7 +495,12 @@ def test_config_errors():
         qp.solve(WEIGHT_WRENCH, FEET_REL_COM, np.tile(Z, (3, 1)))
 
 
-def test_missing_solver_package_raises_config_error(monkeypatch):
-    monkeypatch.setitem(sys.modules, "daqp", None)  # makes `import daqp` raise ImportError
-    with pytest.raises(ConfigError, match="daqp"):
-        GrfQp("daqp")
+@pytest.mark.parametrize("name", ["daqp", "proxsuite"])
+def test_missing_solver_package_raises_config_error(monkeypatch, name):
+    """Also once the backend has been imported (the package may go missing from one environment to another)."""
+    if importlib.util.find_spec(name) is not None:
+        GrfQp(name)  # the backend module loaded and registered
+    monkeypatch.setitem(sys.modules, name, None)  # makes `import <name>` raise ImportError
+    with pytest.raises(ConfigError, match=f"{name}.*not installed"):
+        GrfQp(name)
+    assert set(SOLVERS) == {"quadprog", "daqp", "proxsuite"}
