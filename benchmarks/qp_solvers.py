@@ -4,9 +4,10 @@ Usage: ``python benchmarks/qp_solvers.py [--instances N] [--seed S] [--json]``
 
 Each solver is timed through :meth:`quadcrawl.control.grf_qp.GrfQp.solve`, i.e. with the problem build and
 the solver's Python wrapper exactly as the controller calls it at 250 Hz, on HyQ-like random instances
-(3 and 4 stance feet, flat or per-foot tilted normals). Also printed: the raw solver call alone on the
-prebuilt matrices, the largest constraint violation of ``C f >= b`` [N] and the largest force disagreement
-with quadprog [N].
+(3 and 4 stance feet, flat or per-foot tilted normals). Also printed: the raw backend call alone
+(``backends.solve_function(name)`` on a :class:`~quadcrawl.control.grf_qp.workspace.Workspace` holding the
+same problem), the largest violation of the constraints ``C f >= b`` (the inscribed pyramid) and of the
+friction cone ``|f_t| <= mu f_n`` [N], and the largest force disagreement with quadprog [N].
 """
 
 from __future__ import annotations
@@ -20,7 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadcrawl.control.grf_qp import SOLVERS, GrfQp, friction_constraints
+from quadcrawl.control.grf_qp import SOLVERS, GrfQp, contact_frames, friction_constraints
+from quadcrawl.control.grf_qp.backends import solve_function
+from quadcrawl.control.grf_qp.workspace import Workspace
 from quadcrawl.errors import ConfigError
 
 MASS = 85.0  # [kg] HyQ
@@ -28,7 +31,7 @@ G = 9.81  # [m/s^2]
 FEET_REL_COM = np.array(
     [[0.37, 0.33, -0.55], [0.37, -0.33, -0.55], [-0.37, 0.33, -0.55], [-0.37, -0.33, -0.55]]
 )  # [m] LF, RF, LH, RH relative to the CoM
-MU = 0.8  # [-]
+MU = 0.8  # [-] friction-cone coefficient
 F_MIN = 5.0  # [N]
 F_MAX = 1500.0  # [N]
 WEIGHTS = np.array([1.0, 1.0, 1.0, 10.0, 10.0, 10.0])  # S: torques [N m] weigh more (lever arms ~0.4 m)
@@ -63,31 +66,37 @@ def make_instances(n: int, k: int, tilted: bool, rng: np.random.Generator) -> li
 
 
 def bench_solver(solver: str, instances: list[Instance]) -> dict[str, object]:
-    """Time ``GrfQp.solve`` and the raw solver call; return the statistics and the forces (n, k, 3)."""
+    """Time ``GrfQp.solve`` and the raw backend call; return the statistics and the forces (n, k, 3)."""
     qp = GrfQp(solver)
+    backend = solve_function(solver)
+    k = instances[0].contacts_rel_com.shape[0]
+    ws = Workspace(k)  # the same problem as GrfQp builds, for the raw backend call
+    mu, f_min, f_max, s_bytes = [MU] * k, [F_MIN] * k, [F_MAX] * k, WEIGHTS.tobytes()
     args = (MU, F_MIN, F_MAX, WEIGHTS, ALPHA)
     for inst in instances[:50]:  # warm-up (imports, workspace allocation)
         qp.solve(inst.wrench_des, inst.contacts_rel_com, inst.normals, *args)
     t_full = np.empty(len(instances))
     t_raw = np.empty(len(instances))
-    forces = np.empty((len(instances), *instances[0].contacts_rel_com.shape))
+    forces = np.empty((len(instances), k, 3))
     statuses: dict[str, int] = {}
-    violation = 0.0
+    violation = cone_violation = 0.0
     clock = time.perf_counter_ns
     for i, inst in enumerate(instances):
         t0 = clock()
         sol = qp.solve(inst.wrench_des, inst.contacts_rel_com, inst.normals, *args)
         t1 = clock()
         t_full[i] = t1 - t0
-        ws = qp._workspaces[inst.contacts_rel_com.shape[0]]  # the matrices solve() just built
+        ws.fill(inst.wrench_des, inst.contacts_rel_com, inst.normals, mu, f_min, f_max, WEIGHTS, s_bytes, ALPHA)
         t0 = clock()
-        qp._run(ws)
+        backend(ws)
         t1 = clock()
         t_raw[i] = t1 - t0
         forces[i] = sol.forces
         statuses[sol.status] = statuses.get(sol.status, 0) + 1
         C, b = friction_constraints(inst.normals, MU, F_MIN, F_MAX)
         violation = max(violation, float(np.max(b - C @ sol.forces.ravel())))
+        local = np.einsum("kji,kj->ki", contact_frames(inst.normals), sol.forces)  # [t1.f, t2.f, n.f]
+        cone_violation = max(cone_violation, float(np.max(np.hypot(local[:, 0], local[:, 1]) - MU * local[:, 2])))
     return {
         "solver": solver,
         "median_us": float(np.median(t_full) / 1e3),
@@ -95,6 +104,7 @@ def bench_solver(solver: str, instances: list[Instance]) -> dict[str, object]:
         "raw_median_us": float(np.median(t_raw) / 1e3),
         "raw_p99_us": float(np.percentile(t_raw, 99) / 1e3),
         "max_violation_N": max(violation, 0.0),
+        "max_cone_violation_N": max(cone_violation, 0.0),
         "statuses": statuses,
         "forces": forces,
     }
@@ -135,14 +145,15 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps({"meta": meta, "instances": ns.instances, "results": results}, indent=2))
     else:
         print(f"GRF QP benchmark: {ns.instances} instances per k, mu={MU}, alpha={ALPHA}, S={WEIGHTS.tolist()}")
-        print("times in us per solve; 'solve' = GrfQp.solve (build + wrapper + solver), 'raw' = solver call")
-        header = f"{'k':>2} {'normals':<7} {'solver':<10} {'solve med':>9} {'solve p99':>9}"
-        print(header + f" {'raw med':>8} {'raw p99':>8} {'max viol [N]':>12} {'max diff vs qp [N]':>18}  statuses")
+        print("times in us per solve; 'solve' = GrfQp.solve (build + wrapper + solver), 'raw' = backend call")
+        header = f"{'k':>2} {'normals':<7} {'solver':<10} {'solve med':>9} {'solve p99':>9} {'raw med':>8}"
+        header += f" {'raw p99':>8} {'max viol [N]':>12} {'cone viol [N]':>13} {'max diff vs qp [N]':>18}  statuses"
+        print(header)
         for r in results:
             print(
                 f"{r['k']:>2} {r['normals']:<7} {r['solver']:<10} {r['median_us']:>9.1f} {r['p99_us']:>9.1f} "
                 f"{r['raw_median_us']:>8.1f} {r['raw_p99_us']:>8.1f} {r['max_violation_N']:>12.2e} "
-                f"{r['max_diff_vs_quadprog_N']:>18.2e}  {r['statuses']}"
+                f"{r['max_cone_violation_N']:>13.2e} {r['max_diff_vs_quadprog_N']:>18.2e}  {r['statuses']}"
             )
     return 0 if all_optimal else 1
 
