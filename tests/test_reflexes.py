@@ -14,8 +14,8 @@ from quadcrawl.estimation.terrain_plane import terrain_frame
 from quadcrawl.interface import Command, RobotState
 from quadcrawl.planning.crawl import CrawlPlanner
 from quadcrawl.planning.state_machine import Phase
-from quadcrawl.reflexes.slip import estimate_friction, slipping
 from quadcrawl.planning.swing import StepReflexTrajectory
+from quadcrawl.reflexes.slip import estimate_friction, slipping
 from quadcrawl.reflexes.step_reflex import frontal_impact, retraction_angle
 
 R_FLAT = np.eye(3)  # swing frame = world on flat ground, walking along +x

@@ -209,4 +209,3 @@ def blind_foothold(
     foot = np.asarray(foot_liftoff_in_h, dtype=float)
     dx, dy = float(xy[0] - foot[0]), float(xy[1] - foot[1])
     return np.array([xy[0], xy[1], foot[2] + rise_along_plane(dx, dy)])  # eq. (13): x_lo + p(T_sw)
-

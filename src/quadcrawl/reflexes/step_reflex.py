@@ -14,9 +14,9 @@ The reflex's own motion (:class:`~quadcrawl.planning.swing.StepReflexTrajectory`
 
 from __future__ import annotations
 
-import numpy as np
-
 import logging
+
+import numpy as np
 
 from quadcrawl.config import StepReflexParams
 
@@ -112,4 +112,3 @@ class StepReflex:
         """Count a reflex started on ``leg`` at time t [s]."""
         self.count += 1
         log.debug("step reflex on leg %d at t=%.2f", leg, t)
-

@@ -40,6 +40,7 @@ from quadcrawl.sim.scenario import (
     TerrainElement,
     course_elements,
     element_end_x,
+    element_rise,
 )
 
 __all__ = [
@@ -146,20 +147,17 @@ def ground_profile(terrain: Sequence[TerrainElement]) -> GroundProfile:
         slopes.append(slope)
 
     for element in course_elements(terrain):
+        rise = element_rise(element)
         if isinstance(element, Ramp):
-            slope = math.tan(math.radians(element.angle_deg))
-            piece(element.x, h, slope)
-            h += element.length * slope
-            piece(element.x + element.length, h, 0.0)
+            piece(element.x, h, rise / element.length)
+            piece(element.x + element.length, h + rise, 0.0)
         elif isinstance(element, Step):
-            h += element.height
-            piece(element.x, h, 0.0)
+            piece(element.x, h + rise, 0.0)
         elif isinstance(element, Stairs):
-            sign = 1.0 if element.direction == "up" else -1.0
             for k in range(element.count):
-                piece(element.x + k * element.tread, h + sign * (k + 1) * element.rise, 0.0)
-            h += sign * element.count * element.rise
-            piece(element_end_x(element), h, 0.0)
+                piece(element.x + k * element.tread, h + rise * (k + 1) / element.count, 0.0)
+            piece(element_end_x(element), h + rise, 0.0)
+        h += rise
     return GroundProfile(tuple(starts), tuple(heights), tuple(slopes))
 
 
@@ -407,13 +405,10 @@ def build_terrain(spec: mujoco.MjSpec, scenario: Scenario, rng: np.random.Genera
         b.column("flat", cursor, element.x, h, COURSE_WIDTH_M, None, _RGBA_COURSE)
         if isinstance(element, Ramp):
             _add_ramp(b, element, h)
-            h += element.length * math.tan(math.radians(element.angle_deg))
-        elif isinstance(element, Step):
-            h += element.height  # the next flat stretch starts at x, at the new height
         elif isinstance(element, Stairs):
             _add_stairs(b, element, h)
-            h += (1.0 if element.direction == "up" else -1.0) * element.count * element.rise
             turned = element.turn_deg != 0.0
+        h += element_rise(element)  # a step: the next flat stretch starts at x, at the new height
         cursor = element_end_x(element)
     if course:
         end_x = max(element_end_x(e) for e in course)

@@ -42,6 +42,7 @@ from quadcrawl.sim.scenario.elements import (
     Wrench,
     course_elements,
     element_end_x,
+    element_rise,
 )
 from quadcrawl.sim.scenario.model import (
     PERCEPTION_MODES,
@@ -84,6 +85,7 @@ __all__ = [
     "builtin_scenarios",
     "course_elements",
     "element_end_x",
+    "element_rise",
     "load_scenario",
     "parse_scenario",
     "scenario_error",

@@ -32,6 +32,7 @@ __all__ = [
     "Wrench",
     "course_elements",
     "element_end_x",
+    "element_rise",
 ]
 
 DEFAULT_FRICTION = 0.8  # sliding friction coefficient of the world where an element gives none [-]
@@ -155,6 +156,19 @@ def element_end_x(element: CourseElement) -> float:
     if isinstance(element, Stairs):
         return element.x + element.count * element.tread
     return element.x + element.length
+
+
+def element_rise(element: CourseElement) -> float:
+    """Return how much [m] a course element changes the ground height from its start to its end (the course
+    rule of the scenario format: a ramp by length * tan(angle), a step by its height, stairs by count * rise
+    up or down; stones and bricks lie on the ground and change nothing)."""
+    if isinstance(element, Ramp):
+        return element.length * math.tan(math.radians(element.angle_deg))
+    if isinstance(element, Step):
+        return element.height
+    if isinstance(element, Stairs):
+        return (1.0 if element.direction == "up" else -1.0) * element.count * element.rise
+    return 0.0
 
 
 def course_elements(terrain: Sequence[TerrainElement]) -> tuple[CourseElement, ...]:
