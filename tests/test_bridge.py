@@ -22,6 +22,7 @@ from quadcrawl.sim.bridge import (
     quat_wxyz_to_xyzw,
     quat_xyzw_to_wxyz,
 )
+from quadcrawl.sim.loop import ClosedLoop, Observer
 from quadcrawl.sim.scenario import SensorNoise, load_scenario
 from quadcrawl.sim.sensors import SensorModel
 from quadcrawl.sim.world import World
@@ -143,8 +144,7 @@ def standing_world():
     """The stand scenario after 1 s under the real controller (World + make_controller)."""
     ctrl = make_controller(ControllerParams())
     world = World(load_scenario("stand"), ctrl.posture, robot=ctrl.robot)
-    for _ in range(1000):
-        world.step(ctrl.step(world.sensors()))
+    ClosedLoop(world, ctrl).run(1.0)
     return world, ctrl
 
 
@@ -181,14 +181,18 @@ def test_foot_force_sensors_equal_the_contact_list_on_movable_stones() -> None:
     stones = [i for i in range(m.ngeom) if (m.geom(i).name or "").startswith("terrain/stone")]
     assert len(stones) == 40
     stone_contacts = 0
-    for k in range(600):
-        world.step(ctrl.step(world.sensors()))
-        if k % 5 == 0:
-            ref = world.io.foot_forces_from_contacts(world.data)
-            np.testing.assert_allclose(world.io.foot_forces(world.data), ref, atol=1e-9)
-            geoms = world.data.contact.geom[: world.data.ncon]
-            on_foot = np.isin(geoms, world.io.foot_geom).any(axis=1)
-            stone_contacts += int(np.sum(on_foot & np.isin(geoms, stones).any(axis=1)))
+
+    class _Compare(Observer):
+        def on_tick(self, loop) -> None:
+            nonlocal stone_contacts
+            if loop.tick % 5 == 0:
+                ref = world.io.foot_forces_from_contacts(world.data)
+                np.testing.assert_allclose(world.io.foot_forces(world.data), ref, atol=1e-9)
+                geoms = world.data.contact.geom[: world.data.ncon]
+                on_foot = np.isin(geoms, world.io.foot_geom).any(axis=1)
+                stone_contacts += int(np.sum(on_foot & np.isin(geoms, stones).any(axis=1)))
+
+    ClosedLoop(world, ctrl).run(0.6, [_Compare()])
     assert stone_contacts > 0  # the comparison covered feet on stones
 
 

@@ -172,10 +172,14 @@ def test_bench_json(capsys) -> None:
     rc, out, _ = run_cli(["bench", "--json", "--duration", "1"], capsys)
     assert rc == 0
     figures = json.loads(out.strip().splitlines()[-1])
-    for key in ("controller_tick_us", "physics_step_us", "realtime_factor"):
+    for key in ("controller_tick_us", "trunk_tick_us", "impedance_tick_us", "physics_step_us", "realtime_factor"):
         assert key in figures
-    assert set(figures["controller_tick_us"]) >= {"median", "p99", "max"}
-    assert figures["controller_tick_us"]["median"] > 0 and figures["physics_step_us"]["median"] > 0
+    for key in ("controller_tick_us", "trunk_tick_us", "impedance_tick_us", "physics_step_us"):
+        assert set(figures[key]) >= {"median", "p99", "max"}
+        assert 0 < figures[key]["median"] <= figures[key]["p99"], key
+    # the human table comes first: the trunk and the impedance ticks on lines of their own
+    assert any("trunk tick (250 Hz)" in line for line in out.splitlines()[:-1])
+    assert any("impedance tick (1 kHz)" in line for line in out.splitlines()[:-1])
     assert figures["realtime_factor"] > 0
     assert figures["sim_time_s"] == pytest.approx(1.0)
 

@@ -86,7 +86,8 @@ def test_stand_metrics_complete_and_finite(stand) -> None:
             continue
         assert isinstance(value, int | float), (key, value)
         assert math.isfinite(value), (key, value)
-    assert m["controller_tick_us"]["median"] <= m["controller_tick_us"]["p99"] <= m["controller_tick_us"]["max"]
+    for key in ("controller_tick_us", "trunk_tick_us", "impedance_tick_us", "physics_step_us"):
+        assert m[key]["median"] <= m[key]["p99"] <= m[key]["max"], key
     assert m["touchdowns"] == 0
     assert not any("MuJoCo warning" in w for w in m["warnings"])
 

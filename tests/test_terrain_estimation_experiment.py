@@ -44,7 +44,7 @@ def test_pallet_scenario_puts_the_box_under_the_left_feet_only() -> None:
 
     ctrl = make_controller(ControllerParams.from_table(scn.controller))
     world = World(scn, ctrl.posture, robot=ctrl.robot)
-    feet = world.data.site_xpos[world.io.foot_site]
+    feet = world.feet_pos_in_world()
     assert np.all(feet[:, 0] < x0 - 0.2)  # the robot starts before the pallet, on the ground
     for x in np.linspace(x0 + 0.05, x1 - 0.05, 5):
         for y in LEFT_FEET_Y_M:

@@ -27,9 +27,10 @@ def test_every_builtin_world_compiles_with_the_robot_intact(name: str, robot: Ro
     for body_name in world.terrain.movable_body_names:
         assert m.body(body_name).mass[0] > 1e-3
     # Spawned with the feet on the course ground, not inside it: no foot deeper than 1 mm.
-    feet_z = world.data.site_xpos[world.io.foot_site][:, 2]
-    ground = np.array([world.terrain.ground_height_at(x) for x in world.data.site_xpos[world.io.foot_site][:, 0]])
-    assert np.all(feet_z - robot.foot_radius >= ground - 1e-3)
+    feet = world.feet_pos_in_world()
+    ground = np.array([world.ground_height_at(x) for x in feet[:, 0]])
+    assert np.all(feet[:, 2] - robot.foot_radius >= ground - 1e-3)
+    assert world.fall_check() is None  # standing at the start of every course
 
 
 def test_world_steps_without_warnings(robot: RobotModel) -> None:

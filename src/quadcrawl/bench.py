@@ -1,4 +1,8 @@
-"""``quadcrawl bench``: controller cost and simulation speed, measured on one fixed closed-loop run."""
+"""``quadcrawl bench``: controller cost and simulation speed, measured on one fixed closed-loop run.
+
+The controller's cost is given over all ticks and, separately, over its trunk ticks (250 Hz: estimation,
+planner, GRF QP, IK) and its impedance-only ticks (1 kHz: the joint PD alone), besides the physics step and
+the closed loop's real-time factor (simulated time / wall time, observers included)."""
 
 from __future__ import annotations
 
@@ -28,6 +32,8 @@ def run_bench(duration_s: float | None = None, scenario: str | None = None) -> d
         "scenario": scn.name,
         "sim_time_s": m["sim_time_s"],
         "controller_tick_us": m["controller_tick_us"],
+        "trunk_tick_us": m["trunk_tick_us"],
+        "impedance_tick_us": m["impedance_tick_us"],
         "physics_step_us": m["physics_step_us"],
         "realtime_factor": m["realtime_factor"],
         "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
@@ -37,12 +43,20 @@ def run_bench(duration_s: float | None = None, scenario: str | None = None) -> d
 
 def format_bench(f: dict[str, Any]) -> str:
     """Human-readable table of :func:`run_bench`'s figures."""
-    c, p = f["controller_tick_us"], f["physics_step_us"]
+
+    def row(label: str, key: str) -> str:
+        st = f[key]
+        if st["median"] is None:
+            return f"  {label:<26} no such ticks"
+        return f"  {label:<26} median {st['median']:8.1f} us   p99 {st['p99']:8.1f} us   max {st['max']:8.1f} us"
+
     return "\n".join(
         [
             f"quadcrawl bench: scenario {f['scenario']!r}, {f['sim_time_s']} s simulated",
-            f"  controller tick  median {c['median']:8.1f} us   p99 {c['p99']:8.1f} us   max {c['max']:8.1f} us",
-            f"  physics step     median {p['median']:8.1f} us   p99 {p['p99']:8.1f} us   max {p['max']:8.1f} us",
-            f"  closed loop      {f['realtime_factor']}x real time",
+            row("controller tick (all)", "controller_tick_us"),
+            row("  trunk tick (250 Hz)", "trunk_tick_us"),
+            row("  impedance tick (1 kHz)", "impedance_tick_us"),
+            row("physics step", "physics_step_us"),
+            f"  closed loop                {f['realtime_factor']}x real time",
         ]
     )

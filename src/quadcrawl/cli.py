@@ -122,7 +122,8 @@ def _summary(m: dict) -> str:
         f"sim {m['sim_time_s']:.1f} s in {m['wall_time_s']:.1f} s ({m['realtime_factor']}x real time)",
         f"  CoM tracking rms {m['com_tracking_rms_m']} m, GRF tracking rms {m['grf_tracking_rms_n']} N, "
         f"max torque ratio {m['max_torque_ratio']}, min stability margin {m['min_stability_margin_m']} m",
-        f"  controller tick median {m['controller_tick_us']['median']} us, p99 {m['controller_tick_us']['p99']} us",
+        f"  controller tick median {m['controller_tick_us']['median']} us, p99 {m['controller_tick_us']['p99']} us;"
+        f" trunk ticks median {m['trunk_tick_us']['median']} us, impedance ticks {m['impedance_tick_us']['median']} us",
     ]
     lines += [f"  warning: {w}" for w in m["warnings"]]
     return "\n".join(lines)
@@ -195,22 +196,16 @@ def _cmd_view(args) -> int:
         raise QuadcrawlError(
             "view: no display found (DISPLAY is not set); use 'quadcrawl run SCENARIO --video' to watch a run"
         )
-    import mujoco.viewer
-
     from quadcrawl.config import ControllerParams
     from quadcrawl.controller import build_controller
-    from quadcrawl.interface import Command
+    from quadcrawl.sim.loop import ClosedLoop, scenario_commands
+    from quadcrawl.sim.render import PassiveViewer
     from quadcrawl.sim.world import World
 
     scn = _load(args)
     ctrl = build_controller(ControllerParams.from_table(scn.controller))
     world = World(scn, ctrl.posture, robot=ctrl.robot)
-    with mujoco.viewer.launch_passive(world.model, world.data) as viewer:
-        while viewer.is_running() and world.time < scn.duration_s:
-            t0 = time.perf_counter()
-            world.step(ctrl.step(world.sensors(), Command(*scn.command.at(world.time))))
-            viewer.sync()
-            time.sleep(max(0.0, world.model.opt.timestep - (time.perf_counter() - t0)))
+    ClosedLoop(world, ctrl, scenario_commands(scn)).run(scn.duration_s, [PassiveViewer()])
     return 0
 
 

@@ -93,71 +93,80 @@ def _closed_form_e_ls(feet_xy: np.ndarray, raised: np.ndarray, height: float) ->
     return float(abs(height * v[raised].sum()))
 
 
-def _simulate(scn, until_t: float | None = None, stop_on_goal: bool = True) -> tuple[_Run, object]:
-    """Run ``scn`` closed-loop (until ``until_t`` [s] or its duration / goal / a fall); returns the record."""
-    from quadcrawl.config import SIM_DT, ControllerParams
-    from quadcrawl.controller import build_controller
-    from quadcrawl.estimation.terrain_plane import vertical_fit
-    from quadcrawl.interface import Command
-    from quadcrawl.mathx.rotations import matrix_to_rpy, quat_xyzw_to_matrix
-    from quadcrawl.planning.state_machine import Phase
-    from quadcrawl.sim.runner import FALL_HEIGHT_M, FALL_TILT_DEG
-    from quadcrawl.sim.world import World
+class _Recorder:
+    """An observer of the closed loop (the :class:`quadcrawl.sim.loop.Observer` protocol) that fills ``rec``:
+    at every trunk tick the trunk's truth; at every body-motion start (a new entry of the planner's
+    ``plane_history``) the stance feet and the planes' residuals; at every touchdown (a transition to LOAD)
+    the foot; at the end of every body motion (the transition to UNLOAD) the CoM reference's height, which
+    rests there at the body motion's target (eq. 2)."""
 
-    params = ControllerParams.from_table(scn.controller)
-    ctrl = build_controller(params)
-    world = World(scn, ctrl.posture, robot=ctrl.robot)
-    rec = _Run()
-    t_end = scn.duration_s if until_t is None else min(until_t, scn.duration_s)
-    n_ticks = int(round(t_end / SIM_DT))
-    dec = params.decimation
-    n_planes = n_trans = 0
-    for k in range(n_ticks):
-        world.step(ctrl.step(world.sensors(), Command(*scn.command.at(world.time))))
+    def __init__(self, rec: _Run) -> None:
+        self.rec = rec
+
+    def on_start(self, loop) -> None:
+        from quadcrawl.estimation.terrain_plane import vertical_fit
+        from quadcrawl.mathx.rotations import matrix_to_rpy, quat_xyzw_to_matrix
+        from quadcrawl.planning.state_machine import Phase
+
+        self._fit, self._load, self._unload = vertical_fit, Phase.LOAD, Phase.UNLOAD
+        self._rpy = lambda quat_xyzw: matrix_to_rpy(quat_xyzw_to_matrix(quat_xyzw))
+        self.n_planes = self.n_trans = 0
+
+    def on_tick(self, loop) -> None:
+        if not loop.trunk:  # the planner and its histories change on trunk ticks only
+            return None
+        rec, world, ctrl = self.rec, loop.world, loop.controller
         planner = ctrl.planner
-        history = getattr(planner, "plane_history", [])
-        while n_planes < len(history):  # a body motion started on this tick: the plane was just fitted
-            t_fit, plane = history[n_planes]
-            n_planes += 1
-            feet = world.data.site_xpos[world.io.foot_site].copy()
-            fit = vertical_fit(feet)
+        history = planner.plane_history
+        while self.n_planes < len(history):  # a body motion started on this tick: the plane was just fitted
+            t_fit, plane = history[self.n_planes]
+            self.n_planes += 1
+            feet = world.feet_pos_in_world()
             rec.events.append(
                 {
                     "t": float(t_fit),
                     "feet": feet,
-                    "e_ls_true": fit.residual,
+                    "e_ls_true": self._fit(feet).residual,
                     "e_ls_planner": float(plane.residual),
                     "plane_roll": float(plane.roll),
                     "plane_pitch": float(plane.pitch),
-                    # the body motion planned at this start: its CoM target's height (eq. 2) [m]
-                    "com_target_z": float(planner.body.com.eval_floats(planner.body.com.duration)[0][2]),
+                    "com_target_z": math.nan,  # the CoM target's height [m], known at the body motion's end
                 }
             )
         transitions = planner.transitions
-        while n_trans < len(transitions):
-            tr = transitions[n_trans]
-            n_trans += 1
-            if tr.to is Phase.LOAD:  # the leg that touched down
-                foot = world.data.site_xpos[world.io.foot_site][tr.leg].copy()
-                rec.touchdowns.append((float(tr.t), LEGS[tr.leg], foot))
-        if k % dec:
-            continue
+        while self.n_trans < len(transitions):
+            tr = transitions[self.n_trans]
+            self.n_trans += 1
+            if tr.to is self._load:  # the leg that touched down
+                rec.touchdowns.append((float(tr.t), LEGS[tr.leg], world.feet_pos_in_world()[tr.leg]))
+            elif tr.to is self._unload and rec.events:  # the body motion came to rest at its target
+                rec.events[-1]["com_target_z"] = float(ctrl.plan.trunk.com_pos[2])
         truth = world.truth()
-        R = quat_xyzw_to_matrix(truth.base_quat_xyzw)
         rec.t.append(world.time)
         rec.base.append(np.array(truth.base_pos, dtype=float))
         rec.com.append(world.com_in_world())
-        rec.rpy.append(matrix_to_rpy(R))
-        tilt = math.degrees(math.acos(float(np.clip(R[2, 2], -1.0, 1.0))))
-        height = float(truth.base_pos[2] - world.terrain.ground_height_at(float(truth.base_pos[0])))
-        if height < FALL_HEIGHT_M or tilt > FALL_TILT_DEG or world.io.trunk_touches(world.data):
-            rec.fell = True
-            rec.fall_reason = f"t={world.time:.2f} s: height {height:.2f} m, tilt {tilt:.0f} deg"
-            break
-        if scn.goal.x_m is not None and truth.base_pos[0] >= scn.goal.x_m:
-            rec.goal_reached = True
-            if stop_on_goal:
-                break
+        rec.rpy.append(self._rpy(truth.base_quat_xyzw))
+        return None
+
+    def on_end(self, loop) -> None:
+        pass
+
+
+def _simulate(scn, until_t: float | None = None, stop_on_goal: bool = True) -> tuple[_Run, object]:
+    """Run ``scn`` closed-loop (until ``until_t`` [s] or its duration / goal / a fall); returns the record."""
+    from quadcrawl.config import ControllerParams
+    from quadcrawl.controller import build_controller
+    from quadcrawl.sim.loop import ClosedLoop, FallCheck, GoalCheck, scenario_commands
+    from quadcrawl.sim.world import World
+
+    ctrl = build_controller(ControllerParams.from_table(scn.controller))
+    world = World(scn, ctrl.posture, robot=ctrl.robot)
+    rec = _Run()
+    fall, goal = FallCheck(), GoalCheck(scn.goal.x_m, stop=stop_on_goal)
+    t_end = scn.duration_s if until_t is None else min(until_t, scn.duration_s)
+    ClosedLoop(world, ctrl, scenario_commands(scn)).run(t_end, [_Recorder(rec), fall, goal])
+    rec.fell, rec.fall_reason = fall.fell, fall.reason or ""
+    rec.goal_reached = goal.reached_before(fall)
     return rec, world
 
 
@@ -252,6 +261,7 @@ def _level_motion(rec: _Run, span: tuple[float, float] | None) -> dict | None:
     com_z = np.asarray(rec.com)[m, 2]
     rpy = np.degrees(np.asarray(rec.rpy)[m])
     planned = [ev["com_target_z"] for ev in rec.events if span[0] <= ev["t"] < span[1]]
+    planned = [z for z in planned if not math.isnan(z)]  # NaN: a body motion cut short (no target reached)
     return {
         "t_start_s": round(float(span[0]), 3),
         "t_end_s": round(float(span[1]), 3),

@@ -1,4 +1,5 @@
-"""Offscreen rendering from a camera that follows the robot, and MP4 writing.
+"""Watching a run: offscreen rendering from a camera that follows the robot and MP4 writing (a video
+recorder observing the closed loop), and MuJoCo's interactive viewer paced at real time (another observer).
 
 Headless machines render with EGL (``MUJOCO_GL=egl``), which ``quadcrawl/__init__.py`` selects when no GL
 backend was chosen and no display exists (MuJoCo reads it when first imported).
@@ -6,14 +7,19 @@ backend was chosen and no display exists (MuJoCo reads it when first imported).
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from quadcrawl.errors import QuadcrawlError
+from quadcrawl.sim.loop import ClosedLoop, Observer
 
-__all__ = ["FollowRenderer", "write_video"]
+__all__ = ["VIDEO_FPS", "FollowRenderer", "PassiveViewer", "VideoRecorder", "write_video"]
+
+VIDEO_FPS = 30  # [frames per simulated second]
+VIEWER_FPS = 60.0  # [Hz] how often the interactive viewer is redrawn (wall clock)
 
 
 class FollowRenderer:
@@ -52,3 +58,68 @@ def write_video(path: Path, frames: list[np.ndarray], fps: int) -> None:
     with imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=8) as w:
         for f in frames:
             w.append_data(f)
+
+
+class VideoRecorder(Observer):
+    """Renders a frame (H, W, 3) of the follow camera every 1 / ``fps`` simulated seconds into ``frames``;
+    :meth:`write` makes the MP4. The GL context is created at the run's start and freed at its end."""
+
+    def __init__(self, width: int = 640, height: int = 480, fps: int = VIDEO_FPS) -> None:
+        self.size = (width, height)
+        self.fps = fps
+        self.frames: list[np.ndarray] = []
+        self._renderer: FollowRenderer | None = None
+        self._next_t = 0.0
+
+    def on_start(self, loop: ClosedLoop) -> None:
+        self._renderer = FollowRenderer(loop.world, *self.size)
+        self.frames = []
+        self._next_t = 0.0
+
+    def on_tick(self, loop: ClosedLoop) -> None:
+        if loop.world.time >= self._next_t:
+            self.frames.append(self._renderer.render())
+            self._next_t += 1.0 / self.fps
+        return None
+
+    def on_end(self, loop: ClosedLoop) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def write(self, path: Path) -> None:
+        """Write the frames recorded to an MP4 at ``path``."""
+        write_video(path, self.frames, self.fps)
+
+
+class PassiveViewer(Observer):
+    """MuJoCo's interactive viewer on the world, redrawn at ``VIEWER_FPS`` and paced so that simulated time
+    runs at real time (or slower, where the machine cannot keep up). Closing the window stops the run."""
+
+    def __init__(self) -> None:
+        self._viewer = None
+
+    def on_start(self, loop: ClosedLoop) -> None:
+        import mujoco.viewer
+
+        self._viewer = mujoco.viewer.launch_passive(loop.world.model, loop.world.data)
+        self._sim0, self._wall0 = loop.world.time, time.perf_counter()
+        self._next_sync = self._wall0
+
+    def on_tick(self, loop: ClosedLoop) -> str | None:
+        viewer = self._viewer
+        ahead = (loop.world.time - self._sim0) - (time.perf_counter() - self._wall0)  # [s] sim ahead of wall
+        if ahead > 1e-3:  # sleep in steps of a millisecond or more (shorter sleeps overshoot)
+            time.sleep(ahead)
+        now = time.perf_counter()
+        if now >= self._next_sync:
+            if not viewer.is_running():
+                return "viewer closed"
+            viewer.sync()
+            self._next_sync = now + 1.0 / VIEWER_FPS
+        return None
+
+    def on_end(self, loop: ClosedLoop) -> None:
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None

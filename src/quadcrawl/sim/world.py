@@ -7,6 +7,7 @@ that :meth:`World.sensors` returns, and hands back joint torques through :meth:`
 from __future__ import annotations
 
 import logging
+import math
 
 import mujoco
 import numpy as np
@@ -23,9 +24,12 @@ from quadcrawl.sim.scenario import Scenario
 from quadcrawl.sim.sensors import SensorModel
 from quadcrawl.sim.terrain import build_terrain
 
-__all__ = ["World"]
+__all__ = ["FALL_HEIGHT_M", "FALL_TILT_DEG", "World"]
 
 log = logging.getLogger(__name__)
+
+FALL_HEIGHT_M = 0.30  # [m] base origin closer than this to the course ground: fallen
+FALL_TILT_DEG = 50.0  # [deg] trunk tilted beyond this from the vertical: fallen
 
 
 def _yaw_quat_xyzw(yaw: float) -> np.ndarray:
@@ -136,9 +140,48 @@ class World:
         self.disturbances.apply(self.model, self.data, self.trunk_body, self.time)
         mujoco.mj_step(self.model, self.data)
 
+    # -- what an observer of the experiment measures (truth, never given to the controller) --------------
     def com_in_world(self) -> np.ndarray:
-        """True whole-robot CoM (3,) [m]."""
+        """True whole-robot CoM (3,) [m], as of the last step's kinematics (computed at its start)."""
         return self.data.subtree_com[self.trunk_body].copy()
+
+    def base_pos_in_world(self) -> np.ndarray:
+        """True position (3,) [m] of the base origin now."""
+        i = self.io.free_qpos
+        return self.data.qpos[i : i + 3].copy()
+
+    def feet_pos_in_world(self) -> np.ndarray:
+        """True foot centres (4, 3) [m] (a copy), leg order, as of the last step's kinematics (computed at its
+        start)."""
+        return self.data.site_xpos[self.io.foot_site]
+
+    def ground_height_at(self, x: float) -> float:
+        """Height [m] of the course ground at world x [m] (the flat course profile: ramps, steps, stairs)."""
+        return float(self.terrain.ground_height_at(x))
+
+    def trunk_touches(self) -> bool:
+        """Whether the trunk touches anything (the ground, an obstacle) now."""
+        return self.io.trunk_touches(self.data)
+
+    def fall_check(self) -> str | None:
+        """Why the robot counts as fallen now, or None: the base origin less than ``FALL_HEIGHT_M`` above the
+        course ground, the trunk tilted more than ``FALL_TILT_DEG`` from the vertical, or the trunk touching
+        anything. The one fall test of every run and experiment."""
+        io, data = self.io, self.data
+        qpos = data.qpos
+        i = io.free_qpos
+        base_x, base_z = float(qpos[i]), float(qpos[i + 2])
+        height = base_z - float(self.terrain.ground_height_at(base_x))
+        if height < FALL_HEIGHT_M:
+            return f"trunk {height:.2f} m above the ground at t={self.time:.2f} s"
+        _w, qx, qy, _z = qpos[i + 3 : i + 7].tolist()
+        r22 = 1 - 2 * (qx * qx + qy * qy)  # R_WB[2, 2] of the base quaternion: cos(tilt)
+        tilt = math.degrees(math.acos(min(max(r22, -1.0), 1.0)))
+        if tilt > FALL_TILT_DEG:
+            return f"trunk tilted {tilt:.0f} deg at t={self.time:.2f} s"
+        if io.trunk_touches(data):
+            return f"trunk touched the ground at t={self.time:.2f} s"
+        return None
 
     def warnings(self) -> list[str]:
         """MuJoCo's warnings raised so far (instabilities, contact buffer overflow, ...)."""

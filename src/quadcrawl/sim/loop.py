@@ -1,0 +1,210 @@
+"""The closed loop, written once: the world and the controller stepped together at 1 kHz, watched by observers.
+
+Each tick the controller reads what it asks for (``controller.needs_full_sensors``): the full
+:class:`~quadcrawl.interface.Sensors` on trunk ticks (250 Hz), the joint encoders alone
+(:class:`~quadcrawl.interface.JointReadings`) on the impedance-only ticks between them. The user's set-point
+comes from a command source, a callable ``t [s] -> Command``, read on trunk ticks (the only ticks that use it).
+The loop times the controller on trunk ticks and on impedance ticks separately, and the physics step.
+
+Observers (:class:`Observer`) watch: ``on_start`` before the first tick, ``on_tick`` after every tick (the
+physics step done), ``on_end`` after the last. ``on_tick`` returns None to go on, or a reason (a string) to
+stop: every observer still sees that tick, then the loop stops. `run`, `view`, `bench` and the experiments
+all run this loop; metrics, fall and goal checks, video, the viewer and progress bars are observers.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+from typing import Protocol
+
+import numpy as np
+
+from quadcrawl.config import SIM_DT
+from quadcrawl.controller import Controller
+from quadcrawl.errors import QuadcrawlError
+from quadcrawl.interface import STAND_STILL, Command
+from quadcrawl.sim.world import World
+
+__all__ = ["ClosedLoop", "CommandSource", "FallCheck", "GoalCheck", "Observer", "Progress", "scenario_commands"]
+
+CommandSource = Callable[[float], Command]  # time [s] -> the user's set-point then
+
+
+def scenario_commands(scenario) -> CommandSource:
+    """The command source of a scenario: its ``command`` table (constant or scheduled) at time t [s]."""
+    at = scenario.command.at
+    return lambda t: Command(*at(t))
+
+
+class Observer(Protocol):
+    """Watches a :class:`ClosedLoop` run. Subclass it for the no-op defaults and override what you need.
+
+    The loop's attributes tell an observer where the run stands: ``world``, ``controller``, ``tick`` (index
+    of the tick just run, from 0), ``trunk`` (whether it was a trunk tick), ``tau`` (its torques (12,) [Nm]),
+    ``command`` (the set-point in force), ``n_ticks`` (the ticks asked for).
+    """
+
+    def on_start(self, loop: ClosedLoop) -> None:
+        """Before the first tick."""
+
+    def on_tick(self, loop: ClosedLoop) -> str | None:
+        """After every tick (controller and physics stepped); a reason (str) asks the loop to stop."""
+        return None
+
+    def on_end(self, loop: ClosedLoop) -> None:
+        """After the last tick (also when the run ends by an exception)."""
+
+
+class ClosedLoop:
+    """``world`` driven by ``controller`` at the simulator's rate, the set-point from ``commands``.
+
+    After :meth:`run`: ``trunk_tick_s``, ``impedance_tick_s`` (controller steps on trunk and impedance-only
+    ticks) and ``physics_s`` (physics steps), lists of durations [s]; ``wall_s`` [s] the wall time of the
+    run; ``stop_reason`` (None when it ran all its ticks).
+    """
+
+    def __init__(self, world: World, controller: Controller, commands: CommandSource | None = None) -> None:
+        self.world = world
+        self.controller = controller
+        self.commands = commands if commands is not None else (lambda t: STAND_STILL)
+        self.command: Command = STAND_STILL
+        self.tick = -1
+        self.trunk = False
+        self.tau = np.zeros(12)
+        self.n_ticks = 0
+        self.trunk_tick_s: list[float] = []
+        self.impedance_tick_s: list[float] = []
+        self.physics_s: list[float] = []
+        self.wall_s = 0.0
+        self.stop_reason: str | None = None
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self.world.time
+
+    def run(self, duration_s: float, observers: Iterable[Observer] = ()) -> str | None:
+        """Step for ``duration_s`` [s] of simulated time (rounded to whole ticks) or until an observer asks to
+        stop; returns that observer's reason, or None."""
+        if not duration_s > 0:  # also refuses NaN
+            raise QuadcrawlError(f"closed loop: duration {duration_s} s must be > 0")
+        observers = tuple(observers)
+        world, ctrl, commands = self.world, self.controller, self.commands
+        self.n_ticks = n_ticks = int(round(duration_s / SIM_DT))
+        self.trunk_tick_s, self.impedance_tick_s, self.physics_s = trunk_s, imp_s, phys_s = [], [], []
+        self.stop_reason = reason = None
+        add_trunk, add_imp, add_phys = trunk_s.append, imp_s.append, phys_s.append
+        clock = time.perf_counter
+        on_tick = [o.on_tick for o in observers]
+        for o in observers:
+            o.on_start(self)
+        command = self.command
+        wall0 = clock()
+        try:
+            for k in range(n_ticks):
+                self.tick = k
+                if ctrl.needs_full_sensors:
+                    readings = world.sensors()
+                    self.command = command = commands(world.time)
+                    t0 = clock()
+                    tau = ctrl.step(readings, command)
+                    add_trunk(clock() - t0)
+                    self.trunk = True
+                else:
+                    readings = world.joint_readings()
+                    t0 = clock()
+                    tau = ctrl.step(readings, command)
+                    add_imp(clock() - t0)
+                    self.trunk = False
+                self.tau = tau
+                t0 = clock()
+                world.step(tau)
+                add_phys(clock() - t0)
+                for f in on_tick:
+                    why = f(self)
+                    if why is not None and reason is None:
+                        reason = why
+                if reason is not None:
+                    break
+        finally:
+            self.wall_s = clock() - wall0
+            self.stop_reason = reason
+            for o in observers:
+                o.on_end(self)
+        return reason
+
+
+class FallCheck(Observer):
+    """Stops the run when the robot falls (:meth:`World.fall_check`, on trunk ticks); ``reason`` says why."""
+
+    def __init__(self) -> None:
+        self.reason: str | None = None
+        self.time_s: float | None = None  # [s] when it fell
+
+    @property
+    def fell(self) -> bool:
+        """Whether the robot fell."""
+        return self.reason is not None
+
+    def on_start(self, loop: ClosedLoop) -> None:
+        self.reason = self.time_s = None
+
+    def on_tick(self, loop: ClosedLoop) -> str | None:
+        if not loop.trunk:
+            return None
+        why = loop.world.fall_check()
+        if why is not None:
+            self.reason, self.time_s = why, loop.world.time
+            return f"fell: {why}"
+        return None
+
+
+class GoalCheck(Observer):
+    """Notes when the trunk's base first passes world ``x_m`` [m] (on trunk ticks) in ``time_s`` [s], and
+    stops the run there when ``stop``. ``x_m`` None: no goal, never reached."""
+
+    def __init__(self, x_m: float | None, stop: bool = True) -> None:
+        self.x_m = x_m
+        self.stop = stop
+        self.time_s: float | None = None
+
+    @property
+    def reached(self) -> bool:
+        """Whether the goal was reached."""
+        return self.time_s is not None
+
+    def reached_before(self, fall: FallCheck) -> bool:
+        """Whether the goal was reached before any fall (a fall on the same tick counts as first)."""
+        return self.time_s is not None and (fall.time_s is None or self.time_s < fall.time_s)
+
+    def on_start(self, loop: ClosedLoop) -> None:
+        self.time_s = None
+
+    def on_tick(self, loop: ClosedLoop) -> str | None:
+        if self.x_m is None or not loop.trunk or self.time_s is not None:
+            return None
+        if loop.world.base_pos_in_world()[0] >= self.x_m:
+            self.time_s = loop.world.time
+            return "goal reached" if self.stop else None
+        return None
+
+
+class Progress(Observer):
+    """Calls ``report(fraction done)`` about 200 times over a run, and with 1.0 at its end."""
+
+    def __init__(self, report: Callable[[float], None]) -> None:
+        self.report = report
+        self._every = 1
+
+    def on_start(self, loop: ClosedLoop) -> None:
+        self._every = max(1, loop.n_ticks // 200)
+
+    def on_tick(self, loop: ClosedLoop) -> str | None:
+        k = loop.tick
+        if k % self._every == 0:
+            self.report(k / loop.n_ticks)
+        return None
+
+    def on_end(self, loop: ClosedLoop) -> None:
+        self.report(1.0)

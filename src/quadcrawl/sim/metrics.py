@@ -1,0 +1,176 @@
+"""The metrics of a run (metrics.json) and its time-series log, measured by an observer of the closed loop.
+
+The metrics come from the simulator's truth (what an observer of the experiment measures), never fed back to
+the controller. Keys and meanings follow the contract (DESIGN.md, metrics.json): ``success`` means the goal
+was reached before the duration without a fall (without a goal: no fall for the whole duration);
+``distance_m`` is the trunk's progress along the course (+x); ``max_torque_ratio`` the largest |torque
+demand| / limit on any tick; ``com_tracking_rms_m`` the RMS distance of the true CoM from the planned one and
+``grf_tracking_rms_n`` the RMS error of the QP's forces against the true contact forces of fully loaded
+stance feet, on trunk ticks; ``min_stability_margin_m`` the smallest distance of the CoM's projection to the
+edge of the true stance feet's support polygon (three feet or more); ``controller_tick_us`` the controller's
+cost over all ticks, ``trunk_tick_us`` over the trunk ticks (250 Hz) and ``impedance_tick_us`` over the
+impedance-only ticks (1 kHz) alone, ``physics_step_us`` the physics step's, each {median, p99, max} [us].
+
+The log holds one sample per trunk tick: t, com, com_des, base_pos, rpy, tau, grf_des, grf_true, contacts,
+dist_force (see :data:`SERIES`).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import Any
+
+import numpy as np
+
+from quadcrawl.mathx.polygon import stability_margin
+from quadcrawl.mathx.rotations import matrix_to_rpy, quat_xyzw_to_matrix
+from quadcrawl.sim.loop import ClosedLoop, FallCheck, GoalCheck, Observer
+from quadcrawl.sim.scenario import Scenario
+
+__all__ = ["SERIES", "MetricsRecorder", "stats_us"]
+
+log = logging.getLogger(__name__)
+
+SERIES = ("t", "com", "com_des", "base_pos", "rpy", "tau", "grf_des", "grf_true", "contacts", "dist_force")
+
+
+def stats_us(samples: list[float]) -> dict[str, float | None]:
+    """{median, p99, max} [us] of durations [s] (None each when there are none), rounded to 0.01 us."""
+    if not samples:
+        return {"median": None, "p99": None, "max": None}
+    a = np.asarray(samples) * 1e6
+    return {
+        "median": round(float(np.median(a)), 2),
+        "p99": round(float(np.percentile(a, 99)), 2),
+        "max": round(float(a.max()), 2),
+    }
+
+
+class MetricsRecorder(Observer):
+    """Measures a run of ``scenario`` for metrics.json and the log. ``fall`` and ``goal`` are the run's fall
+    and goal checks (observers of the same loop), read at its end. After the run: ``metrics`` (the dict of
+    metrics.json) and ``series`` (the log, name -> array with one row per trunk tick)."""
+
+    def __init__(self, scenario: Scenario, fall: FallCheck, goal: GoalCheck) -> None:
+        self.scenario = scenario
+        self.fall = fall
+        self.goal = goal
+        self.metrics: dict[str, Any] = {}
+        self.series: dict[str, np.ndarray] = {}
+
+    def on_start(self, loop: ClosedLoop) -> None:
+        self._world, self._ctrl = loop.world, loop.controller
+        self._inv_limits = 1.0 / self._ctrl.limits
+        self._demand = np.empty(12)
+        self._start_xy = loop.world.start_pos[:2].copy()
+        self._max_ratio = 0.0
+        self._saturated_ticks = 0
+        self._qp_failures = 0
+        self._com_err2: list[float] = []
+        self._grf_err2: list[float] = []
+        self._margins: list[float] = []
+        self._series: dict[str, list] = {k: [] for k in SERIES}
+
+    def on_tick(self, loop: ClosedLoop) -> None:
+        demand = self._demand
+        np.abs(self._ctrl.tau_demand, out=demand)
+        ratio = float((demand * self._inv_limits).max())
+        if ratio > self._max_ratio:
+            self._max_ratio = ratio
+        self._saturated_ticks += ratio > 1.0
+        if loop.trunk:
+            self._trunk_tick(loop.tau)
+        return None
+
+    def _trunk_tick(self, tau: np.ndarray) -> None:
+        world, ctrl = self._world, self._ctrl
+        truth = world.truth(foot_forces=True)
+        com = world.com_in_world()
+        plan, out = ctrl.plan, ctrl.trunk_out
+        dcom = plan.trunk.com_pos - com
+        self._com_err2.append(float(dcom.dot(dcom)))
+        stance = plan.stance & (plan.load_scale > 0.999)
+        n_stance = int(stance.sum())
+        if n_stance:
+            e = out.grf - truth.foot_force_in_world
+            self._grf_err2.extend((e * e).sum(axis=1)[stance].tolist())
+            if n_stance >= 3:
+                self._margins.append(stability_margin(com[:2], world.feet_pos_in_world()[stance, :2]))
+        self._qp_failures += out.qp_status not in ("optimal", "solved")
+        s = self._series
+        s["t"].append(world.time)
+        s["com"].append(com)
+        s["com_des"].append(plan.trunk.com_pos.copy())
+        s["base_pos"].append(truth.base_pos)
+        s["rpy"].append(matrix_to_rpy(quat_xyzw_to_matrix(truth.base_quat_xyzw)))
+        s["tau"].append(tau.copy())
+        s["grf_des"].append(out.grf.copy())
+        s["grf_true"].append(truth.foot_force_in_world)
+        s["contacts"].append(ctrl.state.contacts.copy())
+        s["dist_force"].append(world.disturbances.last_force_in_world.copy())
+
+    def on_end(self, loop: ClosedLoop) -> None:
+        self.series = {key: np.asarray(v) for key, v in self._series.items()}
+        self.metrics = self._metrics(loop)
+
+    def _metrics(self, loop: ClosedLoop) -> dict[str, Any]:
+        scenario, world, ctrl = self.scenario, self._world, self._ctrl
+        fell, fall_reason = self.fall.fell, self.fall.reason
+        if fell:
+            log.info("fell: %s", fall_reason)
+        goal_x = scenario.goal.x_m
+        goal_time = self.goal.time_s if self.goal.reached_before(self.fall) else None
+        status = ctrl.planner.status
+        truth = world.truth()
+        yaw = float(np.degrees(matrix_to_rpy(quat_xyzw_to_matrix(truth.base_quat_xyzw))[2]))
+        sim_time, wall = world.time, loop.wall_s
+        goal_reached = goal_time is not None
+        success = (not fell) and (goal_reached if goal_x is not None else True)
+        distance = float(truth.base_pos[0] - self._start_xy[0])
+        warnings = world.warnings()
+        if self._saturated_ticks:
+            warnings.append(f"torque demand exceeded the actuator limit on {self._saturated_ticks} tick(s); clipped")
+        if self._qp_failures:
+            warnings.append(f"GRF QP not solved to optimality on {self._qp_failures} trunk tick(s)")
+        if fell:
+            warnings.append(f"fell: {fall_reason}")
+        com_err2, grf_err2, margins = self._com_err2, self._grf_err2, self._margins
+        metrics: dict[str, Any] = {
+            "scenario": scenario.name,
+            "seed": scenario.seed,
+            "robot": scenario.robot,
+            "perception": scenario.perception.mode,
+            "success": bool(success),
+            "fell": bool(fell),
+            "goal_reached": bool(goal_reached) if goal_x is not None else None,
+            "time_to_goal_s": round(goal_time, 3) if goal_time is not None else None,
+            "distance_m": round(distance, 4),
+            "mean_speed_mps": round(distance / sim_time, 4) if sim_time > 0 else 0.0,
+            "sim_time_s": round(sim_time, 3),
+            "wall_time_s": round(wall, 3),
+            "realtime_factor": round(sim_time / wall, 3) if wall > 0 else None,
+            "controller_tick_us": stats_us(loop.trunk_tick_s + loop.impedance_tick_s),
+            "trunk_tick_us": stats_us(loop.trunk_tick_s),
+            "impedance_tick_us": stats_us(loop.impedance_tick_s),
+            "physics_step_us": stats_us(loop.physics_s),
+            "touchdowns": status.touchdowns,
+            "reschedules": status.reschedules,
+            "reflexes": {
+                **status.reflexes,
+                "shin": ctrl.shin_events if scenario.sensors.shin_contact_sensors else None,
+            },
+            "final_pose": {
+                "x": round(float(truth.base_pos[0]), 4),
+                "y": round(float(truth.base_pos[1]), 4),
+                "yaw_deg": round(yaw, 3),
+            },
+            "max_torque_ratio": round(self._max_ratio, 4),
+            "com_tracking_rms_m": round(math.sqrt(float(np.mean(com_err2))), 5) if com_err2 else None,
+            "grf_tracking_rms_n": round(math.sqrt(float(np.mean(grf_err2))), 3) if grf_err2 else None,
+            "min_stability_margin_m": round(float(min(margins)), 4) if margins else None,
+            "warnings": warnings,
+        }
+        if scenario.disturbance:
+            metrics["disturbance"] = {"force_rms_error_n": None, "torque_rms_error_nm": None}
+        return metrics
