@@ -172,16 +172,17 @@ def test_world_answers_feet_com_and_ground(stand) -> None:
     assert com[2] > FALL_HEIGHT_M and world.ground_height_at(float(com[0])) == 0.0
 
 
-# Recorded on main (c56349b) before the loop was rewritten:
-#   quadcrawl run flat --duration 5 --json --quiet
+# Recorded with `quadcrawl run flat --duration 5 --json --quiet`: the loop's rewrite left c56349b's numbers
+# bit-identical; the blind foothold's height by eq. (13) (a step along the plane from the lift-off foot, not
+# the plane's height) then moved them by under a millimetre. A change of these numbers is a change of behaviour.
 FLAT_5S = {
-    "final_pose": {"x": 0.4103, "y": 0.0614, "yaw_deg": -0.181},
+    "final_pose": {"x": 0.4098, "y": 0.0618, "yaw_deg": -0.254},
     "touchdowns": 5,
-    "com_tracking_rms_m": 0.00383,
-    "grf_tracking_rms_n": 10.759,
-    "max_torque_ratio": 0.7539,
+    "com_tracking_rms_m": 0.00382,
+    "grf_tracking_rms_n": 10.735,
+    "max_torque_ratio": 0.7541,
     "min_stability_margin_m": 0.0558,
-    "distance_m": 0.4103,
+    "distance_m": 0.4098,
     "fell": False,
     "warnings": [],
 }
