@@ -4,6 +4,7 @@ The Python API (each name is imported on first use, so ``import quadcrawl`` stay
 
     from quadcrawl import Command, ControllerParams, build_controller       # the controller, for any robot I/O
     from quadcrawl import load_scenario, apply_overrides, run_scenario       # scenarios in the simulator
+    from quadcrawl import World, ClosedLoop, Observer                        # the simulator's loop
 
 See the README's "Python API" section for an example.
 """
@@ -28,6 +29,9 @@ _LAZY = {
     "ControllerParams": "quadcrawl.config",
     "Controller": "quadcrawl.controller",
     "build_controller": "quadcrawl.controller",
+    "ClosedLoop": "quadcrawl.sim.loop",
+    "Observer": "quadcrawl.sim.loop",
+    "scenario_commands": "quadcrawl.sim.loop",
     "RunOptions": "quadcrawl.sim.runner",
     "RunResult": "quadcrawl.sim.runner",
     "run_scenario": "quadcrawl.sim.runner",
