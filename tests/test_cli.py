@@ -213,3 +213,24 @@ def test_run_video_writes_mp4(tmp_path) -> None:
     video = out_dir / "video.mp4"
     assert video.is_file() and video.stat().st_size > 1000
     assert video.read_bytes()[4:8] == b"ftyp"  # an MP4 container
+
+
+@pytest.mark.parametrize(
+    ("setting", "words"),
+    [
+        ("controller.touchdown_ticks=3", "controller.touchdown_ticks was renamed controller.touchdown.ticks"),
+        ("controller.slip_speed_mps=0.3", "renamed controller.slip.speed_mps"),
+        ("controller.step_reflex.threshold_n=-3", "controller.step_reflex.threshold_n: must be > 0"),
+        ("controller.slip.nonsense=1", "controller.slip.nonsense"),
+    ],
+)
+def test_old_flat_controller_keys_and_bad_nested_values_exit_2(setting, words, capsys) -> None:
+    rc, _, err = run_cli(["run", "stand", "--duration", "0.1", "--quiet", "--set", setting], capsys)
+    assert rc == 2 and words in err and "Traceback" not in err
+
+
+def test_contract_flat_keys_still_work(capsys) -> None:
+    """The contract's `controller = { step_reflex = true, terrain_estimator = "smart" }` keys keep working."""
+    args = ["run", "stand", "--duration", "0.1", "--quiet", "--set", "controller.step_reflex=false"]
+    rc, _, err = run_cli([*args, "--set", "controller.terrain_estimator=affine"], capsys)
+    assert rc == 0, err
