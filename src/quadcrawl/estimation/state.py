@@ -23,6 +23,11 @@ from quadcrawl.robot.model import RobotModel
 __all__ = ["StateEstimator", "shin_contact_normal"]
 
 _ORIGIN = np.zeros(3)
+# what _shins gives when no shin touches anything (the common case; read-only, shared)
+_NO_SHIN_J = np.zeros((4, 3, 3))
+_NO_SHIN_J.flags.writeable = False
+_NO_SHIN_NORMALS = np.full((4, 3), np.nan)
+_NO_SHIN_NORMALS.flags.writeable = False
 
 
 def shin_contact_normal(r_contact: np.ndarray, r_foot: np.ndarray) -> np.ndarray:
@@ -109,11 +114,13 @@ class StateEstimator:
         self, shin_points: np.ndarray, base: np.ndarray, feet_rel: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Jacobians (4, 3, 3) and normals (4, 3) of the shin contact points (4, 3) (NaN rows: none), at the
-        kinematics of the last :meth:`estimate` (Section V-D)."""
+        kinematics of the last :meth:`estimate` (Section V-D); read-only zeros and NaNs when none touches."""
+        touching = np.flatnonzero(~np.isnan(shin_points[:, 0])).tolist()  # rows that are not NaN
+        if not touching:
+            return shin_points, _NO_SHIN_J, _NO_SHIN_NORMALS
         m, d = self.robot.model, self.data
         shin_J = np.zeros((4, 3, 3))
         shin_normals = np.full((4, 3), np.nan)
-        touching = [] if np.isnan(shin_points).all() else np.flatnonzero(~np.isnan(shin_points[:, 0])).tolist()
         for i in touching:
             # v_p = v_o + w x (p - o) for the point p on the lower leg (o: the knee joint, V-D)
             jid, c0 = self.robot.knee_joint_ids[i], self._leg_cols[i]

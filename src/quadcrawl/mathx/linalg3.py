@@ -29,15 +29,15 @@ def inv3(A: np.ndarray) -> np.ndarray:
     An exactly singular block gets its Moore-Penrose pseudo-inverse instead (no exception: the caller's
     Newton step then moves in the least-squares direction).
     """
-    out = []
+    out: list[float] = []  # flat, row by row: numpy builds an array from a flat list much faster than nested
     for (a, b, c), (d, e, f), (g, h, i) in np.asarray(A, dtype=float).tolist():
         cof, det = _cofactors(a, b, c, d, e, f, g, h, i)
         if det == 0.0:
-            out.append(np.linalg.pinv(np.array([[a, b, c], [d, e, f], [g, h, i]])).tolist())
+            out += np.linalg.pinv(np.array([[a, b, c], [d, e, f], [g, h, i]])).ravel().tolist()
             continue
         s = 1.0 / det
         (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = cof
-        out.append([[c00 * s, c10 * s, c20 * s], [c01 * s, c11 * s, c21 * s], [c02 * s, c12 * s, c22 * s]])
+        out += (c00 * s, c10 * s, c20 * s, c01 * s, c11 * s, c21 * s, c02 * s, c12 * s, c22 * s)
     return np.array(out).reshape(-1, 3, 3)
 
 
@@ -47,14 +47,14 @@ def solve3_transposed(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     x_i = A_i^-T b_i = cof(A_i) b_i / det(A_i); an exactly singular block gets the least-squares (minimum-norm)
     answer pinv(A_i^T) b_i instead.
     """
-    out = []
+    out: list[float] = []  # flat (see inv3)
     for row, (x, y, z) in zip(
         np.asarray(A, dtype=float).tolist(), np.asarray(b, dtype=float).reshape(-1, 3).tolist(), strict=True
     ):
         cof, det = _cofactors(*row[0], *row[1], *row[2])
         if det == 0.0:
-            out.append((np.linalg.pinv(np.array(row).T) @ np.array([x, y, z])).tolist())
+            out += (np.linalg.pinv(np.array(row).T) @ np.array([x, y, z])).tolist()
             continue
         s = 1.0 / det
-        out.append([(r0 * x + r1 * y + r2 * z) * s for r0, r1, r2 in cof])
+        out += [(r0 * x + r1 * y + r2 * z) * s for r0, r1, r2 in cof]
     return np.array(out).reshape(-1, 3)

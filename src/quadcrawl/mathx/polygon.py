@@ -35,7 +35,7 @@ def stability_margin(point: np.ndarray, feet: np.ndarray) -> float:
     """Signed distance [m] of ``point`` (x, y) to the edges of the support polygon of ``feet`` (n, 2+):
     positive inside, negative outside. With fewer than three feet (no area) the result is -(distance to the
     segment or point), never positive."""
-    px, py = (float(v) for v in np.asarray(point, dtype=float)[:2])
+    px, py = np.asarray(point, dtype=float)[:2].tolist()
     pts = [(x, y) for x, y in np.asarray(feet, dtype=float)[:, :2].tolist()]
     if len(pts) == 3:  # a triangle is its own hull: orient it CCW (the common case of a crawl)
         (ax, ay), (bx, by), (cx, cy) = pts
@@ -65,15 +65,14 @@ def _margin_convex(px: float, py: float, hull: list[tuple[float, float]]) -> flo
 
     Plain floats: for the three or four vertices of a support polygon this is several times cheaper than
     array operations (it runs at the trunk controller's rate in the metrics)."""
-    m = len(hull)
+    edges = list(zip(hull, hull[1:] + hull[:1], strict=True))  # (a, b): vertex i and vertex i + 1 (mod m)
     inside = math.inf
-    for i in range(m):
-        ax, ay = hull[i]
-        bx, by = hull[(i + 1) % m]
+    for (ax, ay), (bx, by) in edges:
         ex, ey = bx - ax, by - ay
         d = ((px - ax) * -ey + (py - ay) * ex) / math.hypot(ex, ey)  # + inside (CCW)
-        inside = min(inside, d)
+        if d < inside:
+            inside = d
     if inside >= 0.0:
         return inside
     # outside: distance to the nearest edge segment
-    return -min(_segment_distance(px, py, hull[i], hull[(i + 1) % m]) for i in range(m))
+    return -min(_segment_distance(px, py, a, b) for a, b in edges)

@@ -57,6 +57,8 @@ def pin_free_to_mj(q7: np.ndarray, v6: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 _NO_SHIN_CONTACT = np.full((4, 3), np.nan)  # what the shin sensors read without contacts (read-only)
 _NO_SHIN_CONTACT.flags.writeable = False
+_NO_FOOT_FORCE = np.zeros((4, 3))  # the truth's foot forces when not asked for (read-only)
+_NO_FOOT_FORCE.flags.writeable = False
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,8 @@ class MjRobotIO:
         free = model.joint(names.free_joint)
         self.free_qpos = int(free.qposadr[0])
         self.free_qvel = int(free.dofadr[0])
+        # qpos indices of the base quaternion in (x, y, z, w) order (MuJoCo stores (w, x, y, z))
+        self._quat_xyzw_idx = self.free_qpos + np.array([4, 5, 6, 3])
         self.base_body = model.body(names.base_body).id
         self.foot_geom = np.array([model.geom(names.foot_geoms[leg]).id for leg in LEGS])
         self.foot_site = np.array([model.site(names.foot_sites[leg]).id for leg in LEGS])
@@ -187,7 +191,8 @@ class MjRobotIO:
         return out
 
     def truth(self, data: mujoco.MjData, foot_forces: bool = True) -> TruthState:
-        """The true state of the robot now; foot contact forces are zeros unless ``foot_forces``.
+        """The true state of the robot now; foot contact forces are zeros (read-only) unless
+        ``foot_forces``.
 
         Same conversion as :func:`mj_free_to_pin`, with MuJoCo's C helpers (this runs every tick).
         """
@@ -202,14 +207,18 @@ class MjRobotIO:
         return TruthState(
             t=float(data.time),
             base_pos=qpos[:3].copy(),
-            base_quat_xyzw=quat_wxyz[[1, 2, 3, 0]],
+            base_quat_xyzw=data.qpos[self._quat_xyzw_idx],
             base_linvel_in_base=v_base,
             base_angvel_in_base=qvel[3:6].copy(),
             joint_pos=joint_pos,
             joint_vel=joint_vel,
             joint_torque=data.actuator_force[self._act_sel].copy(),
-            foot_force_in_world=self.foot_forces(data) if foot_forces else np.zeros((4, 3)),
+            foot_force_in_world=self.foot_forces(data) if foot_forces else _NO_FOOT_FORCE,
         )
+
+    def base_quat_xyzw(self, data: mujoco.MjData) -> np.ndarray:
+        """The base's orientation now, quaternion (x, y, z, w) (4,) (a copy)."""
+        return data.qpos[self._quat_xyzw_idx]
 
     def joint_state(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """True joint positions [rad] and velocities [rad/s] (12,) each, leg order (copies)."""

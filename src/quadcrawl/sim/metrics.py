@@ -32,6 +32,10 @@ __all__ = ["SERIES", "MetricsRecorder", "stats_us"]
 
 log = logging.getLogger(__name__)
 
+# The per-tick torque ratio is reduced in blocks: one numpy reduction per block of ticks instead of three
+# numpy calls per tick (the same floats: the elementwise |tau| / limit, then maxima).
+_DEMAND_BLOCK_TICKS = 1000
+
 SERIES = ("t", "com", "com_des", "base_pos", "rpy", "tau", "grf_des", "grf_true", "contacts", "dist_force")
 
 
@@ -62,7 +66,8 @@ class MetricsRecorder(Observer):
     def on_start(self, loop: ClosedLoop) -> None:
         self._world, self._ctrl = loop.world, loop.controller
         self._inv_limits = 1.0 / self._ctrl.limits
-        self._demand = np.empty(12)
+        self._demands = np.empty((_DEMAND_BLOCK_TICKS, 12))  # this block's torque demands [Nm], one row a tick
+        self._n_demands = 0
         self._start_xy = loop.world.start_pos[:2].copy()
         self._max_ratio = 0.0
         self._saturated_ticks = 0
@@ -73,19 +78,27 @@ class MetricsRecorder(Observer):
         self._series: dict[str, list] = {k: [] for k in SERIES}
 
     def on_tick(self, loop: ClosedLoop) -> None:
-        demand = self._demand
-        np.abs(self._ctrl.tau_demand, out=demand)
-        ratio = float((demand * self._inv_limits).max())
-        if ratio > self._max_ratio:
-            self._max_ratio = ratio
-        self._saturated_ticks += ratio > 1.0
+        n = self._n_demands
+        self._demands[n] = self._ctrl.tau_demand
+        self._n_demands = n + 1
+        if n + 1 == _DEMAND_BLOCK_TICKS:
+            self._reduce_demands()
         if loop.trunk:
             self._trunk_tick(loop.tau)
         return None
 
+    def _reduce_demands(self) -> None:
+        """Fold the buffered ticks' torque demands into the largest |demand| / limit and the saturated ticks."""
+        n, self._n_demands = self._n_demands, 0
+        ratios = (np.abs(self._demands[:n]) * self._inv_limits).max(axis=1)  # (n,) one per tick
+        # a tick whose ratio is NaN counts for neither (fmax skips NaN; NaN > 1 is False)
+        self._max_ratio = float(np.fmax.reduce(ratios, initial=self._max_ratio))
+        self._saturated_ticks += int((ratios > 1.0).sum())
+
     def _trunk_tick(self, tau: np.ndarray) -> None:
         world, ctrl = self._world, self._ctrl
-        truth = world.truth(foot_forces=True)
+        # the truth an observer needs, read directly (cheaper than a whole TruthState)
+        base_pos, foot_force = world.base_pos_in_world(), world.foot_forces_in_world()
         com = world.com_in_world()
         plan, out = ctrl.plan, ctrl.trunk_out
         dcom = plan.trunk.com_pos - com
@@ -93,7 +106,7 @@ class MetricsRecorder(Observer):
         stance = plan.stance & (plan.load_scale > 0.999)
         n_stance = int(stance.sum())
         if n_stance:
-            e = out.grf - truth.foot_force_in_world
+            e = out.grf - foot_force
             self._grf_err2.extend((e * e).sum(axis=1)[stance].tolist())
             if n_stance >= 3:
                 self._margins.append(stability_margin(com[:2], world.feet_pos_in_world()[stance, :2]))
@@ -102,15 +115,16 @@ class MetricsRecorder(Observer):
         s["t"].append(world.time)
         s["com"].append(com)
         s["com_des"].append(plan.trunk.com_pos.copy())
-        s["base_pos"].append(truth.base_pos)
-        s["rpy"].append(matrix_to_rpy(quat_xyzw_to_matrix(truth.base_quat_xyzw)))
+        s["base_pos"].append(base_pos)
+        s["rpy"].append(matrix_to_rpy(quat_xyzw_to_matrix(world.base_quat_xyzw())))
         s["tau"].append(tau.copy())
         s["grf_des"].append(out.grf.copy())
-        s["grf_true"].append(truth.foot_force_in_world)
+        s["grf_true"].append(foot_force)
         s["contacts"].append(ctrl.state.contacts.copy())
         s["dist_force"].append(world.disturbances.last_force_in_world.copy())
 
     def on_end(self, loop: ClosedLoop) -> None:
+        self._reduce_demands()
         self.series = {key: np.asarray(v) for key, v in self._series.items()}
         self.metrics = self._metrics(loop)
 

@@ -150,6 +150,14 @@ class World:
         i = self.io.free_qpos
         return self.data.qpos[i : i + 3].copy()
 
+    def base_quat_xyzw(self) -> np.ndarray:
+        """True orientation (4,) of the base now, quaternion (x, y, z, w)."""
+        return self.io.base_quat_xyzw(self.data)
+
+    def foot_forces_in_world(self) -> np.ndarray:
+        """True contact forces on the feet (4, 3) [N], world frame, as of the last step."""
+        return self.io.foot_forces(self.data)
+
     def feet_pos_in_world(self) -> np.ndarray:
         """True foot centres (4, 3) [m] (a copy), leg order, as of the last step's kinematics (computed at its
         start)."""
