@@ -159,9 +159,10 @@ class LegKinematics:
         J = J_inv = np.zeros((4, 3, 3))
         prev = _INF4
         for _ in range(self.max_iter):
-            feet, J = self.jacobians(q)
+            self._update(q, jacobians=True)
+            J = self._jacobians()
             J_inv = inv3(J)
-            err = feet_in_base - feet
+            err = feet_in_base - self._feet_buf  # a new array: the buffer itself is not kept
             e = np.abs(err).max(axis=1)
             if e.max() < self.tol:
                 break

@@ -74,6 +74,8 @@ class World:
         self.trunk_body = self.model.body(self.names.base_body).id
         self.disturbances = Disturbances(scenario.disturbance, rng_dist, SIM_DT)
         self.sensor_model = SensorModel(scenario.sensors, rng_sensors)
+        self._foot_force_sensors = bool(scenario.sensors.foot_force_sensors)  # read once: sensors() runs at 250 Hz
+        self._shin_contact_sensors = bool(scenario.sensors.shin_contact_sensors)
         self._place_robot(np.asarray(posture, dtype=float))
 
     # -- construction -------------------------------------------------------------------------------------
@@ -125,9 +127,9 @@ class World:
 
     def sensors(self) -> Sensors:
         """What the robot's sensors read now."""
-        need_feet = bool(self.scenario.sensors.foot_force_sensors)
-        shins = self.io.shin_contacts(self.data) if self.scenario.sensors.shin_contact_sensors else None
-        return self.sensor_model.measure(self.io.truth(self.data, foot_forces=need_feet), shins)
+        io, data = self.io, self.data
+        shins = io.shin_contacts(data) if self._shin_contact_sensors else None
+        return self.sensor_model.measure(io.truth(data, foot_forces=self._foot_force_sensors), shins)
 
     def joint_readings(self) -> JointReadings:
         """What the joint encoders read now (the joint impedance's input between trunk ticks)."""
