@@ -22,7 +22,7 @@ class JointImpedance:
         self, tau_ff: np.ndarray, q_des: np.ndarray, qd_des: np.ndarray, q: np.ndarray, qd: np.ndarray
     ) -> np.ndarray:
         """The torque asked for (12,) [Nm], before saturation."""
-        return tau_ff + self.kp * (q_des - q) + self.kd * (qd_des - qd)
+        return tau_ff + (self.kp * (q_des - q) + self.kd * (qd_des - qd))  # PD first, as the paper writes it
 
     def saturate(self, tau: np.ndarray) -> np.ndarray:
         """``tau`` (12,) [Nm] clipped to +-limits (a new array)."""

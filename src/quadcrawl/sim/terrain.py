@@ -149,13 +149,14 @@ def ground_profile(terrain: Sequence[TerrainElement]) -> GroundProfile:
     for element in course_elements(terrain):
         rise = element_rise(element)
         if isinstance(element, Ramp):
-            piece(element.x, h, rise / element.length)
+            piece(element.x, h, math.tan(math.radians(element.angle_deg)))  # rise = length * this slope
             piece(element.x + element.length, h + rise, 0.0)
         elif isinstance(element, Step):
             piece(element.x, h + rise, 0.0)
         elif isinstance(element, Stairs):
+            step_rise = math.copysign(element.rise, rise)  # each step's, up or down
             for k in range(element.count):
-                piece(element.x + k * element.tread, h + rise * (k + 1) / element.count, 0.0)
+                piece(element.x + k * element.tread, h + (k + 1) * step_rise, 0.0)
             piece(element_end_x(element), h + rise, 0.0)
         h += rise
     return GroundProfile(tuple(starts), tuple(heights), tuple(slopes))
