@@ -57,6 +57,7 @@ class StateEstimator:
         self.contact_threshold_n = contact_threshold_n  # [N] normal GRF above which a foot is in contact
         self._foot_frames = [int(f) for f in robot.foot_frame_ids]
         self._leg_cols = list(robot.leg_v_start)
+        self._neg_weight = -robot.mass * np.array(robot.model.gravity.linear)  # (3,) [N] -m g
 
     def estimate(self, s: Sensors, normals: np.ndarray) -> RobotState:
         """State estimate from one tick's sensors; ``normals`` (4, 3) are the terrain normals under the feet
@@ -66,16 +67,19 @@ class StateEstimator:
         q = rb.q_pin(_ORIGIN, s.base_quat_xyzw, s.joint_pos)  # base at the origin, world-aligned axes
         v = rb.v_pin(s.base_linvel_in_base, s.base_angvel_in_base, s.joint_vel)
         m, d = rb.model, self.data
-        pin.centerOfMass(m, d, q, v)
-        com_rel, com_vel = d.com[0].copy(), d.vcom[0].copy()
-        pin.computeJointJacobians(m, d, q)
+        # One kinematics pass: the CoM's Jacobian J_c (3, nv) [world axes], with the CoM and the joints'
+        # placements and Jacobians (data.J) on the way. Then the CoM velocity is J_c v, and the generalized
+        # gravity is the gradient of the potential energy -m g^T c: g(q) = -m J_c^T g (the same vector as
+        # pinocchio.computeGeneralizedGravity, without a second and a third pass).
+        J_com = pin.jacobianCenterOfMass(m, d, q, False)
+        com_rel, com_vel = d.com[0].copy(), J_com @ v
+        g = self._neg_weight @ J_com[:, rb.v_sel]  # (12,) [Nm] the legs' gravity torques
         J = np.empty((4, 3, 3))
         feet_rel = np.empty((4, 3))
         lwa = pin.LOCAL_WORLD_ALIGNED
         for i, (fid, c0) in enumerate(zip(self._foot_frames, self._leg_cols, strict=True)):
             feet_rel[i] = pin.updateFramePlacement(m, d, fid).translation
             J[i] = pin.getFrameJacobian(m, d, fid, lwa)[:3, c0 : c0 + 3]
-        g = pin.computeGeneralizedGravity(m, d, q)[rb.v_sel]
         base = np.asarray(s.base_pos_in_world, dtype=float)
         shin_points = shin_J = shin_normals = None
         if s.shin_contact_in_world is not None:
