@@ -91,6 +91,26 @@ def test_step_reflex_trajectory_retracts_back_and_up_then_reaches_the_target(slo
     assert traj.reference(T + 0.2)[2] is True
 
 
+def test_step_reflex_trajectory_near_a_riser_backs_off_and_lands_past_it() -> None:
+    """A riser hit right after lift-off (r_x ~ 0): the retraction still goes back by back_min, the foothold is
+    moved to past_obstacle beyond the impact point, and no touchdown is taken before half of that is passed."""
+    R = np.eye(3)
+    foot_now = np.array([0.96, -0.17, 0.05])
+    target = np.array([1.00, -0.17, 0.02])  # the blind foothold: on the riser's edge
+    traj = StepReflexTrajectory(foot_now, target, R, 0.005, 0.12, 0.6, 0.15, back_min=0.04, past_obstacle=0.08)
+    p_up, _, _ = traj.reference(traj.t_retract - 1e-12)
+    np.testing.assert_allclose(p_up, foot_now + [-0.04, 0.0, 0.12], atol=1e-9)
+    np.testing.assert_allclose(traj.p_tg, [0.96 + 0.08, -0.17, 0.02], atol=1e-12)
+    np.testing.assert_allclose(traj.reference(0.6)[0], traj.p_tg, atol=1e-9)
+    x_clear = traj.reference(traj.t_clear)[0][0]
+    assert x_clear == pytest.approx(0.96 + 0.04, abs=1e-6)
+    assert not traj.touchdown_allowed(traj.t_clear - 1e-3, 0.0)
+    assert traj.touchdown_allowed(traj.t_clear + 1e-3, 0.0)
+    # a foothold already far enough beyond the impact is kept
+    far = StepReflexTrajectory(foot_now, target + [0.2, 0, 0], R, 0.005, 0.12, 0.6, 0.15, 0.04, 0.08)
+    np.testing.assert_allclose(far.p_tg, target + [0.2, 0, 0], atol=1e-12)
+
+
 def test_slip_detection_on_a_synthetic_sliding_foot() -> None:
     """A stance foot sliding at 0.5 m/s is slipping; one at rest or bouncing at 5 cm/s is not."""
     rng = np.random.default_rng(3)

@@ -68,9 +68,24 @@ class SteppingParams(Schema, path="controller.stepping"):
     stance_offset_y_m: float = param(0.05, unit="m", doc="off_y of eq. (12), positive = outward (wider stance)")
     apex_ratio: float = param(0.5, gt=0.0, lt=1.0, doc="chi: the swing apex at T_sw chi (Section IV-A)")
     step_height_m: float = param(0.10, unit="m", gt=0.0, doc="s Delta L_z, swing apex height above lift-off")
+    # ours: blind, a step up is only known once a foot has climbed it; the swings after it clear such a rise
+    step_height_max_m: float = param(
+        0.16, unit="m", gt=0.0, doc="ours: largest apex height the sensed rises may ask for"
+    )
+    step_clearance_m: float = param(
+        0.04, unit="m", ge=0.0, doc="ours: apex above the largest rise a foot climbed in the last swings"
+    )
+    rise_memory_swings: int = param(
+        8, ge=0, doc="ours: how many last swings' rises (touchdown minus lift-off height) set the apex (0: off)"
+    )
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.step_height_max_m < self.step_height_m:
+            self.fail(
+                "step_height_max_m",
+                f"must not be below step_height_m ({self.step_height_m:g}), got {self.step_height_max_m:g}",
+            )
         if self.cycle_time_min_s <= self.load_unload_time_s:
             self.fail(
                 "cycle_time_min_s",
@@ -170,7 +185,14 @@ class StepReflexParams(Schema, path="controller.step_reflex"):
     )
     lag_m: float = param(0.03, unit="m", ge=0.0, doc="foot lag behind its reference that confirms an impact")
     height_m: float = param(0.12, unit="m", gt=0.0, doc="r_z, the maximum vertical retraction")
-    min_time_s: float = param(0.3, unit="s", gt=0.0, doc="floor of T_rfx (eq. 22)")
+    # 0.3 s: a foot caught on a riser could not follow the retraction and was set on the step's edge
+    min_time_s: float = param(0.6, unit="s", gt=0.0, doc="floor of T_rfx (eq. 22)")
+    back_min_m: float = param(
+        0.04, unit="m", ge=0.0, doc="ours: least backward retraction (a foot pressed on a riser cannot rise along it)"
+    )
+    past_obstacle_m: float = param(
+        0.08, unit="m", ge=0.0, doc="ours: the foothold after a reflex is at least this far beyond the impact point"
+    )
 
 
 @dataclass(frozen=True)

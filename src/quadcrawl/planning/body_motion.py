@@ -27,6 +27,7 @@ __all__ = [
     "euler_rates_to_omega",
     "euler_to_omega_dot",
     "robot_height",
+    "inside_triangle",
     "support_triangle_target",
     "yaw_from_ipsilateral_feet",
 ]
@@ -64,7 +65,48 @@ def support_triangle_target(feet_xy: np.ndarray, swing_leg: int, d: float) -> np
     normal /= norm
     if normal @ (pc - mid) < 0:
         normal = -normal
-    return mid + d * normal
+    return inside_triangle(mid + d * normal, np.array([pa, pb, pc]), d)
+
+
+def inside_triangle(point: np.ndarray, tri: np.ndarray, margin: float) -> np.ndarray:
+    """``point`` (2,) [m] moved to the nearest point at least ``margin`` [m] inside every edge of the
+    triangle ``tri`` (3, 2) (its incentre where the triangle is too small for that margin).
+
+    Ours: the target of Fig. 6 is ``d`` from the diagonal, but where the feet make a skewed triangle (a
+    front foot far ahead on a stair, the other caught behind its riser) it can lie on or beyond another
+    edge, and the trunk falls over that edge once the swing leg lifts.
+    """
+    a, b, c = tri
+    la, lb, lc = (float(np.hypot(*(q - r))) for q, r in ((b, c), (c, a), (a, b)))  # sides opposite a, b, c
+    perimeter = la + lb + lc
+    if perimeter < 1e-9:
+        return a.copy()
+    incentre = (la * a + lb * b + lc * c) / perimeter
+    e1, e2 = b - a, c - a
+    area2 = abs(float(e1[0] * e2[1] - e1[1] * e2[0]))
+    r = area2 / perimeter  # inradius
+    if r <= margin:
+        return incentre
+    inset = incentre + (tri - incentre) * ((r - margin) / r)  # the triangle of the points >= margin inside
+    return _closest_in_triangle(np.asarray(point, dtype=float), inset)
+
+
+def _closest_in_triangle(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """The point of the (non-degenerate) triangle ``tri`` (3, 2) closest to ``p`` (2,)."""
+    a, b, c = tri
+    cross = float((b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0])
+    sign = 1.0 if cross > 0 else -1.0
+    if all(sign * float((q - o)[0] * (p - o)[1] - (q - o)[1] * (p - o)[0]) >= 0.0 for o, q in ((a, b), (b, c), (c, a))):
+        return p.copy()  # inside
+    best, best_d2 = p, math.inf
+    for o, q in ((a, b), (b, c), (c, a)):
+        e = q - o
+        s = min(max(float((p - o) @ e) / float(e @ e), 0.0), 1.0)
+        x = o + s * e
+        d2 = float((p - x) @ (p - x))
+        if d2 < best_d2:
+            best, best_d2 = x, d2
+    return best
 
 
 def yaw_from_ipsilateral_feet(feet: np.ndarray) -> float:

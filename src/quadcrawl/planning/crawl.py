@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections import deque
 
 import numpy as np
 
@@ -101,6 +102,8 @@ class CrawlPlanner:
         self.slip.reset(self.feet_ref)
         self.step_reflex.reset()
         self.height_reflex.reset()
+        self.liftoff_z = np.array(self.feet_ref[:, 2])  # [m] each leg's last lift-off height (world)
+        self.rises: deque[float] = deque(maxlen=max(self.sp.rise_memory_swings, 1))  # sensed rises [m]
         com = np.asarray(com_pos, dtype=float)
         self.height = self.p.body_height_m or robot_height(self.feet_ref, com, self.plane.normal)
         rpy = np.array([0.0, 0.0, yaw])
@@ -166,14 +169,33 @@ class CrawlPlanner:
         target = np.array([com_x + c * tg[0] - s * tg[1], com_y + s * tg[0] + c * tg[1], tg[2]])
         R_WS = terrain_frame(plane.normal, st.R_WB[:, 0])  # swing frame = terrain frame (blind)
         search = self.p.touchdown.search_speed_mps
+        self.liftoff_z[leg] = lo[2]
         if self.step_reflex.take_pending(leg):  # a missed reflex: this swing starts with it (r_x = 0, eq. 23)
             T = max(self.sm.t_swing, self.p.step_reflex.min_time_s)  # eq. (22) at t = 0
-            self.swing = StepReflexTrajectory(lo, target, R_WS, 0.0, self.p.step_reflex.height_m, T, search)
+            self.swing = self._reflex_trajectory(lo, target, R_WS, 0.0, T)
             self.step_reflex.started(leg, t)
         else:
             sp = self.sp
-            self.swing = SwingTrajectory(lo, target, R_WS, self.sm.t_swing, sp.step_height_m, sp.apex_ratio, search)
+            self.swing = SwingTrajectory(lo, target, R_WS, self.sm.t_swing, self.step_height, sp.apex_ratio, search)
         self.swing_t0 = t
+
+    @property
+    def step_height(self) -> float:
+        """[m] the swing apex above lift-off: ``step_height_m``, or, with ``rise_memory_swings``, enough to clear
+        the largest rise a foot climbed in the last swings by ``step_clearance_m`` (at most ``step_height_max_m``)."""
+        sp = self.sp
+        if sp.rise_memory_swings == 0 or not self.rises:
+            return sp.step_height_m
+        return min(max(sp.step_height_m, max(self.rises) + sp.step_clearance_m), sp.step_height_max_m)
+
+    def _reflex_trajectory(
+        self, foot: np.ndarray, target: np.ndarray, R_WS: np.ndarray, r_x: float, t_rfx: float
+    ) -> StepReflexTrajectory:
+        p = self.p.step_reflex
+        search = self.p.touchdown.search_speed_mps
+        return StepReflexTrajectory(
+            foot, target, R_WS, r_x, p.height_m, t_rfx, search, back_min=p.back_min_m, past_obstacle=p.past_obstacle_m
+        )
 
     def _check_step_reflex(self, t: float, st: RobotState, leg: int) -> None:
         """Frontal impact detection during the swing (Fig. 13): the reflex in swing-up, scheduled in swing-down;
@@ -189,10 +211,7 @@ class CrawlPlanner:
         if hit:  # replace the swing by the reflex from the actual foot (eqs. 22-23)
             r_x = float(sw.R[:, 0] @ (ref - sw.p_lo))  # eq. (23): distance covered along the swing X axis
             t_rfx = max(sw.duration - ts, self.p.step_reflex.min_time_s)  # eq. (22), with a floor (ours)
-            p = self.p
-            self.swing = StepReflexTrajectory(
-                st.feet_pos[leg], sw.p_tg, sw.R, r_x, p.step_reflex.height_m, t_rfx, p.touchdown.search_speed_mps
-            )
+            self.swing = self._reflex_trajectory(st.feet_pos[leg], sw.p_tg, sw.R, r_x, t_rfx)
             self.swing_t0 = t
             self.step_reflex.started(leg, t)
 
@@ -210,6 +229,8 @@ class CrawlPlanner:
     def _touchdown(self, st: RobotState, leg: int) -> None:
         self.slip.on_touchdown(leg, st.feet_pos[leg])
         self.feet_ref[leg] = st.feet_pos[leg]
+        if self.sp.rise_memory_swings:
+            self.rises.append(max(float(st.feet_pos[leg, 2] - self.liftoff_z[leg]), 0.0))
         self.touchdowns += 1
         self.swing = None
 
@@ -288,6 +309,7 @@ class CrawlPlanner:
             self.swing.touchdown_allowed(ts, p.after_fraction)
             and st.contacts[leg]
             and _norm3(st.feet_vel[leg]) < p.max_speed_mps
+            and self.swing.past_obstacle(st.feet_pos[leg])
         )
         self.contact_ticks = self.contact_ticks + 1 if in_contact else 0
         if self.contact_ticks >= p.ticks:

@@ -86,6 +86,10 @@ class SwingTrajectory:
         foot has left the ground; earlier contacts are the lift-off itself) or while searching."""
         return t >= fraction * self.duration
 
+    def past_obstacle(self, foot_pos: np.ndarray) -> bool:
+        """Whether a contact of the foot at ``foot_pos`` (3,) [m] may be a foothold: always (no obstacle known)."""
+        return True
+
     def reschedule(self, t_now: float, duration_new: float) -> bool:
         """Time rescheduling (Section IV-D) of the remaining swing to end at ``duration_new`` [s]; the new
         polynomials pass through the current point. Returns False (and changes nothing) when the switch is
@@ -121,7 +125,16 @@ class StepReflexTrajectory:
     the swing frame (the direction alpha_rfx) over 40 % of T_rfx, then a swing over the obstacle to the
     original ``foot_target`` in the remaining 60 %, staying high until most of it is done (and the searching
     motion after it). Same interface as
-    :class:`~quadcrawl.planning.swing.SwingTrajectory` (``reference``, ``touchdown_allowed``)."""
+    :class:`~quadcrawl.planning.swing.SwingTrajectory` (``reference``, ``touchdown_allowed``).
+
+    Ours, for risers hit close to the foot (the paper gives none of these): the retraction goes back by at
+    least ``back_min`` [m] (straight up, the foot would scrape the riser it is pressed on, and its friction
+    holds it down); the foothold is at least ``past_obstacle`` [m] beyond the impact point along the swing X
+    axis (a foot set on the edge of a step slides off it); and no touchdown is taken before the reference is
+    ``past_obstacle / 2`` beyond the impact point, nor while the foot itself is short of that (a contact
+    before that is the riser again, not a foothold). An impact while the reference is still short of it starts
+    the reflex again from there (:meth:`swing_up`).
+    """
 
     def __init__(
         self,
@@ -132,19 +145,31 @@ class StepReflexTrajectory:
         r_z: float,
         t_reflex: float,
         search_speed: float,
+        back_min: float = 0.0,
+        past_obstacle: float = 0.0,
     ) -> None:
         self.R = np.array(R_WS, dtype=float)
         self.alpha = retraction_angle(r_x, r_z)
-        self.p_up = np.asarray(foot_now, dtype=float) + self.R @ np.array([-max(r_x, 0.0), 0.0, r_z])
+        foot = np.asarray(foot_now, dtype=float)
+        self.p_lo = foot  # the impact point: where a reflex started again measures its r_x (eq. 23) from
+        self.p_up = foot + self.R @ np.array([-max(r_x, back_min, 0.0), 0.0, r_z])
         self.t_retract = 0.4 * t_reflex
-        self.retract = Quintic.rest_to_rest(np.asarray(foot_now, dtype=float), self.p_up, self.t_retract)
+        self.retract = Quintic.rest_to_rest(foot, self.p_up, self.t_retract)
+        x_axis = self.R[:, 0]
+        target = np.array(foot_target, dtype=float)
+        short = float(x_axis @ (foot - target)) + past_obstacle  # [m] the foothold is short of foot + past by this
+        if short > 0.0:
+            target += short * x_axis
         # Over the obstacle: the foot keeps its height while most of the step is done (apex late, at 75 %,
         # where the quintic has covered ~90 % of the way) and only then comes down to the foothold.
-        self.forward = SwingTrajectory(
-            self.p_up, foot_target, R_WS, t_reflex - self.t_retract, 0.03, 0.75, search_speed
-        )
+        self.forward = SwingTrajectory(self.p_up, target, R_WS, t_reflex - self.t_retract, 0.03, 0.75, search_speed)
         self.p_tg = self.forward.p_tg
         self.duration = t_reflex
+        # the forward time at which the reference is past_obstacle / 2 beyond the impact point (the quintic in
+        # X is monotonic: bisection)
+        self.x_clear = float(x_axis @ foot) + 0.5 * past_obstacle  # [m] along the swing X axis (world origin)
+        x_fwd = self.x_clear - float(x_axis @ self.p_up)  # the same in the forward swing's X
+        self.t_clear = self.t_retract + _time_reaching(self.forward.xy, 0, x_fwd, self.forward.duration)
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, bool]:
         """(foot position (3,), velocity (3,), searching) at reflex time t [s]."""
@@ -154,13 +179,35 @@ class StepReflexTrajectory:
         return self.forward.reference(t - self.t_retract)
 
     def touchdown_allowed(self, t: float, fraction: float) -> bool:
-        """Haptic touchdown only in the forward part, after ``fraction`` of it."""
-        return t >= self.t_retract + fraction * self.forward.duration
+        """Haptic touchdown only in the forward part, after ``fraction`` of it and past the obstacle."""
+        return t >= max(self.t_retract + fraction * self.forward.duration, self.t_clear)
+
+    def past_obstacle(self, foot_pos: np.ndarray) -> bool:
+        """Whether the foot at ``foot_pos`` (3,) [m] is past the obstacle (a contact short of it is the riser)."""
+        return float(self.R[:, 0] @ foot_pos) >= self.x_clear
 
     def swing_up(self, t: float) -> bool:
-        """No second reflex while one is running."""
-        return False
+        """An impact is the obstacle again (a new reflex) while the forward reference is short of it."""
+        return self.t_retract <= t < self.t_clear
 
     def reschedule(self, t_now: float, duration_new: float) -> bool:
         """A running reflex is not rescheduled."""
         return False
+
+
+def _time_reaching(q: Quintic, axis: int, value: float, duration: float) -> float:
+    """The first time in [0, duration] [s] at which the monotonic quintic ``q``'s coordinate ``axis`` reaches
+    ``value`` (0 if it starts there or beyond, ``duration`` if it never gets there)."""
+    start, end = float(q.eval(0.0)[0][axis]), float(q.eval(duration)[0][axis])
+    if (value - start) * (end - start) <= 0.0:
+        return 0.0
+    if (value - end) * (end - start) >= 0.0:
+        return duration
+    lo, hi = 0.0, duration
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        if (float(q.eval(mid)[0][axis]) - value) * (end - start) < 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return hi

@@ -1,0 +1,98 @@
+"""Blind steps and stairs of the kind issue 9 asks for, at the default parameters and slow set-points
+(0.06-0.08 m/s): courses drawn from a seeded generator (steps of 8-12 cm up then down, stairs of 9-12 cm
+rise, 40-50 cm tread, 3-5 steps, starting 0.8-1.4 m ahead) must reach their goals without falling. Also the
+support-triangle target's margin from every edge (the fix of a fall on the first stair)."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+
+from quadcrawl.planning.body_motion import inside_triangle, support_triangle_target
+from quadcrawl.sim.runner import RunOptions, run_scenario
+from quadcrawl.sim.scenario import parse_scenario
+
+
+def rough_course(seed: int) -> dict:
+    """A scenario table of the kind: even seeds a step up and a step down, odd seeds blind stairs up."""
+    r = random.Random(seed)
+    vx = round(r.uniform(0.06, 0.08), 3)
+    x0 = round(r.uniform(0.8, 1.4), 2)
+    if seed % 2 == 0:
+        up, down, gap = round(r.uniform(0.08, 0.12), 3), -round(r.uniform(0.08, 0.12), 3), round(r.uniform(1.2, 1.8), 2)
+        terrain = [{"type": "step", "x": x0, "height": up}, {"type": "step", "x": x0 + gap, "height": down}]
+        goal = x0 + gap + 1.5
+    else:
+        rise, tread, n = round(r.uniform(0.09, 0.12), 3), round(r.uniform(0.40, 0.50), 3), r.randint(3, 5)
+        terrain = [
+            {"type": "stairs", "x": x0, "rise": rise, "tread": tread, "count": n, "direction": "up", "width": 2.0}
+        ]
+        goal = x0 + n * tread + 0.3
+    return {
+        "name": f"rough-{seed}",
+        "duration_s": 40.0 + (goal + 0.1) / vx,
+        "command": {"vx": vx},
+        "goal": {"x_m": goal},
+        "terrain": terrain,
+    }
+
+
+def run_course(table: dict) -> dict:
+    return run_scenario(parse_scenario(table, table["name"]), RunOptions(write_log=False)).metrics
+
+
+def stairs(vx: float, rise: float, tread: float, count: int, x0: float) -> dict:
+    goal = x0 + count * tread + 0.3
+    return {
+        "name": f"stairs-{vx}-{rise}-{tread}-{count}",
+        "duration_s": 40.0 + (goal + 0.1) / vx,
+        "command": {"vx": vx},
+        "goal": {"x_m": goal},
+        "terrain": [
+            {"type": "stairs", "x": x0, "rise": rise, "tread": tread, "count": count, "direction": "up", "width": 2.0}
+        ],
+    }
+
+
+def test_blind_stairs_at_a_slow_set_point_reach_the_top() -> None:
+    """11 cm x 47 cm stairs at 0.08 m/s: fell on the first steps before (a front foot caught on the riser, set
+    on its edge, slid off; the trunk then fell over the skewed support triangle)."""
+    m = run_course(stairs(0.08, 0.11, 0.47, 4, 1.0))
+    assert m["success"] is True and m["fell"] is False, m["warnings"]
+    assert m["reflexes"]["step"] >= 1  # blind: the first riser is met by the step reflex
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(8))
+def test_generated_rough_courses_reach_their_goals(seed: int) -> None:
+    m = run_course(rough_course(seed))
+    assert m["success"] is True and m["fell"] is False, (rough_course(seed), m["warnings"])
+
+
+def test_support_triangle_target_keeps_its_margin_from_every_edge() -> None:
+    # a front foot far ahead on a stair, the other caught behind the riser: the target d from the diagonal
+    # LF-RH would lie near the edge LF-RF
+    feet = np.array([[1.24, 0.38], [0.80, -0.13], [0.43, 0.43], [0.51, -0.18]])
+    d = 0.06
+    target = support_triangle_target(feet, 2, d)  # LH swings: triangle LF, RF, RH
+    tri = feet[[0, 1, 3]]
+    for i in range(3):
+        a, b, c = tri[i], tri[(i + 1) % 3], tri[(i + 2) % 3]
+        e = b - a
+        n = np.array([-e[1], e[0]]) / np.linalg.norm(e)
+        n = n if n @ (c - a) > 0 else -n
+        assert n @ (target - a) >= d - 1e-9
+    # a regular stance: the target of Fig. 6, d from the middle of the diagonal, is unchanged
+    square = np.array([[0.37, 0.33], [0.37, -0.33], [-0.37, 0.33], [-0.37, -0.33]])
+    t = support_triangle_target(square, 0, d)  # LF swings: diagonal RF-LH, third foot RH
+    np.testing.assert_allclose(t, d * np.array([-0.33, -0.37]) / np.hypot(0.33, 0.37), atol=1e-12)
+
+
+def test_inside_triangle_closed_forms() -> None:
+    tri = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    np.testing.assert_allclose(inside_triangle(np.array([0.3, 0.3]), tri, 0.1), [0.3, 0.3])  # already inside
+    np.testing.assert_allclose(inside_triangle(np.array([0.5, -0.5]), tri, 0.1), [0.5, 0.1], atol=1e-12)
+    r = 1.0 / (2.0 + np.sqrt(2.0))  # the inradius: a larger margin gives the incentre
+    np.testing.assert_allclose(inside_triangle(np.array([5.0, 5.0]), tri, 0.5), [r, r], atol=1e-12)
