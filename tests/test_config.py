@@ -50,7 +50,7 @@ def test_defaults_are_unchanged() -> None:
     assert p.terrain == TerrainParams("smart", 0.002, 2e8, 2)
     assert p.terrain.smart == SmartTerrainParams(threshold=0.002, gain=2e8, p=2)
     assert p.touchdown == TouchdownParams(after_fraction=0.5, max_speed_mps=0.3, ticks=2, search_speed_mps=0.15)
-    assert p.step_reflex == StepReflexParams(True, 60.0, 60.0, 0.03, 0.12, 0.3)
+    assert p.step_reflex == StepReflexParams(True, 60.0, 60.0, 0.03, 0.12, 0.6, 0.04, 0.08)  # T_rfx floor: stairs
     assert p.height_reflex == HeightReflexParams(True, 0.06, 0.12)
     assert p.slip == SlipParams(True, 0.25, 5, 0.02, 0.6, 0.8, False, 60.0, 0.0, False, 0.06)
     assert p.stepping is HYQ_STEPPING
@@ -280,9 +280,9 @@ def test_set_aliases_and_nested_keys_together() -> None:
     """A switch set false, then a key of its group; a flat stepping key over a scenario's own value."""
     p = run_params(["controller.step_reflex=false", "controller.step_reflex.threshold_n=80"])
     assert p.step_reflex == StepReflexParams(enabled=False, threshold_n=80.0)
-    p = run_params(["controller.step_height_m=0.12"], scenario="step")  # step.toml sets step_height_m = 0.15
+    p = run_params(["controller.step_height_m=0.12"], scenario="step")  # step.toml keeps the default 0.10
     assert p.stepping.step_height_m == 0.12
-    assert run_params([], scenario="step").stepping.step_height_m == 0.15
+    assert run_params([], scenario="step").stepping.step_height_m == 0.10
 
 
 @pytest.mark.parametrize(

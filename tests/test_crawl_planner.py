@@ -95,7 +95,7 @@ def _in_swing_up(pl: CrawlPlanner, leg: int, ts: float) -> bool:
 def test_the_step_reflex_fires_at_every_impact_in_swing_up() -> None:
     """Every swing hits an obstacle while rising: every swing gets its reflex (6b3c848: only the first)."""
     crawl = SyntheticCrawl()
-    crawl.run(20.0, Command(0.1), impact=_in_swing_up)
+    crawl.run(24.0, Command(0.1), impact=_in_swing_up)  # T_rfx >= 0.6 s
     swings = crawl.planner.touchdowns
     assert swings >= 16
     # each impact answered: the reflex replaced the swing (no second one in the reflex itself)

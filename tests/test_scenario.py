@@ -501,7 +501,7 @@ def test_the_controller_table_keeps_old_flat_keys_in_their_nested_places() -> No
         s.controller["stepping"]["step_height_m"] = 0.2  # type: ignore[index]
     p = s.controller_params
     assert p.stepping.step_height_m == 0.14 and not p.step_reflex.enabled and p.kp_com == (1.0, 2.0, 3.0)
-    assert load_scenario("step").controller_params.stepping.step_height_m == 0.15
+    assert load_scenario("step").controller_params.stepping.step_height_m == 0.10  # built-ins: default heights
 
 
 def test_elements_built_in_code_are_checked_too() -> None:

@@ -74,10 +74,7 @@ class SteppingParams(Schema, path="controller.stepping"):
     )
     step_clearance_m: float = param(
         0.04, unit="m", ge=0.0, doc="ours: apex above the largest rise a foot climbed in the last swings"
-    )
-    rise_memory_swings: int = param(
-        8, ge=0, doc="ours: how many last swings' rises (touchdown minus lift-off height) set the apex (0: off)"
-    )
+    )  # how many last swings: ControllerParams.rise_memory_swings
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -285,6 +282,11 @@ class ControllerParams(Schema, path="controller"):
     )
     foothold_step_fraction: float = param(
         0.55, gt=0.0, doc="share of the default step placed ahead of the hip (eq. 12: 1)"
+    )
+    rise_memory_swings: int = param(
+        8,
+        ge=0,
+        doc="ours: the last swings whose rises (touchdown minus lift-off height) raise the swing apex (0: off)",
     )
     shin_contacts: bool = param(
         True, doc="shin contacts (from shin sensors) join the trunk controller's contacts (V-D)"

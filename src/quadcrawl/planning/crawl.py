@@ -103,7 +103,7 @@ class CrawlPlanner:
         self.step_reflex.reset()
         self.height_reflex.reset()
         self.liftoff_z = np.array(self.feet_ref[:, 2])  # [m] each leg's last lift-off height (world)
-        self.rises: deque[float] = deque(maxlen=max(self.sp.rise_memory_swings, 1))  # sensed rises [m]
+        self.rises: deque[float] = deque(maxlen=max(self.p.rise_memory_swings, 1))  # sensed rises [m]
         com = np.asarray(com_pos, dtype=float)
         self.height = self.p.body_height_m or robot_height(self.feet_ref, com, self.plane.normal)
         rpy = np.array([0.0, 0.0, yaw])
@@ -172,7 +172,7 @@ class CrawlPlanner:
         self.liftoff_z[leg] = lo[2]
         if self.step_reflex.take_pending(leg):  # a missed reflex: this swing starts with it (r_x = 0, eq. 23)
             T = max(self.sm.t_swing, self.p.step_reflex.min_time_s)  # eq. (22) at t = 0
-            self.swing = self._reflex_trajectory(lo, target, R_WS, 0.0, T)
+            self.swing = self._reflex_trajectory(lo, target, R_WS, 0.0, T, back_off=False)
             self.step_reflex.started(leg, t)
         else:
             sp = self.sp
@@ -184,17 +184,20 @@ class CrawlPlanner:
         """[m] the swing apex above lift-off: ``step_height_m``, or, with ``rise_memory_swings``, enough to clear
         the largest rise a foot climbed in the last swings by ``step_clearance_m`` (at most ``step_height_max_m``)."""
         sp = self.sp
-        if sp.rise_memory_swings == 0 or not self.rises:
+        if self.p.rise_memory_swings == 0 or not self.rises:
             return sp.step_height_m
         return min(max(sp.step_height_m, max(self.rises) + sp.step_clearance_m), sp.step_height_max_m)
 
     def _reflex_trajectory(
-        self, foot: np.ndarray, target: np.ndarray, R_WS: np.ndarray, r_x: float, t_rfx: float
+        self, foot: np.ndarray, target: np.ndarray, R_WS: np.ndarray, r_x: float, t_rfx: float, back_off: bool = True
     ) -> StepReflexTrajectory:
+        """The reflex from ``foot`` (the impact point; for a missed reflex the lift-off foot, which is not
+        pressed on the riser: straight up, as the paper's r_x = 0, with no ``back_min_m``)."""
         p = self.p.step_reflex
         search = self.p.touchdown.search_speed_mps
+        back = p.back_min_m if back_off else 0.0
         return StepReflexTrajectory(
-            foot, target, R_WS, r_x, p.height_m, t_rfx, search, back_min=p.back_min_m, past_obstacle=p.past_obstacle_m
+            foot, target, R_WS, r_x, p.height_m, t_rfx, search, back_min=back, past_obstacle=p.past_obstacle_m
         )
 
     def _check_step_reflex(self, t: float, st: RobotState, leg: int) -> None:
@@ -229,7 +232,7 @@ class CrawlPlanner:
     def _touchdown(self, st: RobotState, leg: int) -> None:
         self.slip.on_touchdown(leg, st.feet_pos[leg])
         self.feet_ref[leg] = st.feet_pos[leg]
-        if self.sp.rise_memory_swings:
+        if self.p.rise_memory_swings:
             self.rises.append(max(float(st.feet_pos[leg, 2] - self.liftoff_z[leg]), 0.0))
         self.touchdowns += 1
         self.swing = None
