@@ -206,10 +206,12 @@ def run_seed(name: str, seed: int) -> dict:
 
 @pytest.mark.slow
 def test_blind_stairs_need_the_step_reflex() -> None:
-    """Section V-C: with the step reflex HyQ climbs 4 steps of 11 cm blind; without it, it gets stuck."""
+    """Section V-C: with the step reflex HyQ climbs 4 steps of 11 cm blind; without it, and with the paper's
+    fixed swing apex (ours raises it once a foot has climbed a rise: then HyQ gets up without the reflex too),
+    it does not get up."""
     on = run("stairs-blind").metrics
     assert on["success"] is True, on["warnings"]
     assert on["reflexes"]["step"] >= 1
-    off = run("stairs-blind", sets=("controller.step_reflex=false",)).metrics
+    off = run("stairs-blind", sets=("controller.step_reflex=false", "controller.rise_memory_swings=0")).metrics
     assert off["success"] is False
     assert off["reflexes"]["step"] == 0
