@@ -48,10 +48,26 @@ def test_frontal_impact_in_the_cone_with_the_foot_held_back_triggers() -> None:
         ([-120.0, 0.0, 0.0], [0.14, 0, 0], [0.15, 0, 0], None, None, "the foot follows its reference"),
         ([-120.0, 0.0, 0.0], [0.10, 0, 0], [0.15, 0, 0], [0.7, 0, 0], [0.8, 0, 0], "the foot moves freely"),
         ([-120.0, 0.0, 0.0], [0.10, 0, 0], [0.15, 0, 0], [0.0, 0, 0], [0.05, 0, 0], "reference barely moving"),
+        # measured on the 22 deg ramp (t = 9.05 s): a hind foot 7 cm in the air, 52 ms into a fast swing; its
+        # own acceleration reads as 66 N backwards in the torque-based estimate and it lags by 5 cm
+        (
+            [-64.0, -4.0, -16.0],
+            [0.25, 0.3, 0.067],
+            [0.297, 0.3, 0.066],
+            [-0.22, -0.12, 2.02],
+            [1.04, 0.11, 1.84],
+            "a free leg's inertia: the foot flies with its reference",
+        ),
     ],
 )
 def test_frontal_impact_rejects(grf, foot, ref, vel, ref_vel, why) -> None:
     assert not _impact(grf, foot, ref, vel, ref_vel), why
+
+
+def test_frontal_impact_of_a_foot_that_bounces_off_a_riser() -> None:
+    """Measured on stairs-blind (t = 5.08 s): the foot thrown back off the riser's face, far off its reference."""
+    assert _impact([-96.0, -21.0, 19.0], [0.966, -0.277, 0.032], [1.0, -0.253, 0.025], [-1.4, -0.86, -2.48],
+                   [0.29, -0.01, -0.52])  # fmt: skip
 
 
 def test_frontal_impact_follows_the_swing_plane_sideways() -> None:

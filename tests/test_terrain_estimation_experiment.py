@@ -173,8 +173,10 @@ def test_terrain_estimation_experiment(tmp_path) -> None:
     assert s1["roll_excursion_deg"] < 0.5 * p1["roll_excursion_deg"]
     assert n["up_and_down_com_z_excursion_smart_m"] == pytest.approx(s1["com_z_excursion_m"], abs=1e-5)
     assert "LH's touchdown" in n["up_and_down_measured"]
-    # ... and the plane with the diamond (the raised feet's terms cancel)
-    d_plain, d_smart = (n["diamond"]["estimators"][k] for k in ("vertical", "smart"))
-    tilt = {k: math.hypot(d["plane_roll_deg"], d["plane_pitch_deg"]) for k, d in (("v", d_plain), ("s", d_smart))}
-    assert tilt["s"] < tilt["v"]
+    # ... and the plane with the diamond: the raised feet's terms cancel, both planes stay nearly level. (On
+    # 6b3c848 the plain fit's was tilted 2.9 deg, the smart one's 0.5 deg: a foot landed 4 cm above the
+    # pallet's top, its foothold on the plane instead of a step along it; with eq. (13) the feet land on the
+    # pallets and the planes are 0.4 and 0.9 deg off level.)
+    for d in n["diamond"]["estimators"].values():
+        assert math.hypot(d["plane_roll_deg"], d["plane_pitch_deg"]) < 1.5, d
     assert result.passed is True

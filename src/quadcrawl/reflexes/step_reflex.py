@@ -39,10 +39,21 @@ def frontal_impact(
     """Whether the swing foot hit an obstacle in front (Fig. 13's cone). grf (3,) [N] force on the foot,
     R_WS (3, 3) swing frame, foot_pos / foot_ref (3,) [m] measured and desired foot (world); with the
     velocities (3,) [m/s] the foot must also be held back: moving forward at less than 30 % of its
-    reference (a free foot follows its reference; a blocked one stops)."""
+    reference, and not following it at all: either stopped (slower than half its reference's speed) or
+    thrown off it (its velocity off the reference's by more than the reference's speed: a rebound).
+
+    A free swing leg that accelerates shows a force in the torque-based GRF estimate too, and its foot lags
+    its reference: measured on the 22 deg ramp, 60-100 N backwards with 3-6 cm of lag, while the foot flew
+    at 0.6-1.1 times its reference's speed, 7-10 cm clear of the ground. A foot held by a riser moved at
+    0.07-0.16 times its reference's speed; one that bounced off a riser's face, 5 times (stairs-blind)."""
     if foot_vel is not None and foot_ref_vel is not None:
         v_ref = float(R_WS[:, 0] @ foot_ref_vel)
         if v_ref < 0.2 or float(R_WS[:, 0] @ foot_vel) > 0.3 * v_ref:
+            return False
+        speed_ref = float(np.linalg.norm(foot_ref_vel))
+        stopped = float(np.linalg.norm(foot_vel)) < 0.5 * speed_ref
+        thrown_off = float(np.linalg.norm(np.asarray(foot_vel) - foot_ref_vel)) > speed_ref
+        if not (stopped or thrown_off):
             return False
     mag = float(np.linalg.norm(grf))
     if mag < threshold_n:
