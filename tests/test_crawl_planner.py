@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 from quadcrawl.config import ControllerParams
-from quadcrawl.interface import Command, PlannerOutput, RobotState
+from quadcrawl.interface import Command, PlannerOutput
 from quadcrawl.planning.crawl import CrawlPlanner
 from quadcrawl.planning.state_machine import Phase
 from quadcrawl.planning.stepping import default_step, phase_durations
 from quadcrawl.planning.swing import StepReflexTrajectory, SwingTrajectory
+from synthetic import synthetic_state
 
 LF, RF, LH, RH = range(4)
 HIPS = np.array([[0.37, 0.21, 0.0], [0.37, -0.21, 0.0], [-0.37, 0.21, 0.0], [-0.37, -0.21, 0.0]])
@@ -20,26 +21,6 @@ FEET0 = np.array([[0.37, 0.33, 0.0], [0.37, -0.33, 0.0], [-0.37, 0.33, 0.0], [-0
 COM0 = np.array([0.0, 0.0, 0.52])
 DT = 1.0 / 250.0  # the trunk controller's period [s]
 WEIGHT_N = 200.0  # [N] vertical force on each stance foot
-
-
-def _state(t: float, feet: np.ndarray, feet_vel: np.ndarray, grf: np.ndarray, com: np.ndarray) -> RobotState:
-    """A RobotState with the trunk level at ``com`` and every foot reported in contact."""
-    return RobotState(
-        t=t,
-        base_pos=com.copy(),
-        R_WB=np.eye(3),
-        omega=np.zeros(3),
-        com=com.copy(),
-        com_vel=np.zeros(3),
-        feet_pos=feet.copy(),
-        J=np.tile(np.eye(3), (4, 1, 1)),
-        gravity_joints=np.zeros(12),
-        grf=grf.copy(),
-        contacts=np.ones(4, dtype=bool),
-        q=np.zeros(12),
-        qd=np.zeros(12),
-        feet_vel=feet_vel.copy(),
-    )
 
 
 class SyntheticCrawl:
@@ -71,7 +52,7 @@ class SyntheticCrawl:
                     grf[leg] = [-150.0, 0.0, 0.0]  # straight back: the riser pushes on the foot
                     self.impacts += 1
             swing_before = pl.swing
-            self.out = pl.update(self.t, _state(self.t, self.feet, self.vel, grf, self.com), command)
+            self.out = pl.update(self.t, synthetic_state(self.t, self.feet, self.vel, grf, self.com), command)
             if swing_before is None and pl.swing is not None:
                 self.liftoffs.append((self.t, pl.sm.swing_leg, pl.swing))
             # the world: the trunk follows its reference, free feet follow theirs, blocked feet stay

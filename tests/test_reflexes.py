@@ -11,12 +11,13 @@ import pytest
 
 from quadcrawl.config import ControllerParams, SlipParams
 from quadcrawl.estimation.terrain_plane import terrain_frame
-from quadcrawl.interface import Command, RobotState
+from quadcrawl.interface import Command
 from quadcrawl.planning.crawl import CrawlPlanner
 from quadcrawl.planning.state_machine import Phase
 from quadcrawl.planning.swing import StepReflexTrajectory
 from quadcrawl.reflexes.slip import estimate_friction, slipping
 from quadcrawl.reflexes.step_reflex import frontal_impact, retraction_angle
+from synthetic import synthetic_state
 
 R_FLAT = np.eye(3)  # swing frame = world on flat ground, walking along +x
 ARGS = dict(threshold_n=60.0, cone_deg=60.0, lag_m=0.03)
@@ -161,26 +162,6 @@ N_SLOPE = np.array([-math.sin(SLOPE), 0.0, math.cos(SLOPE)])
 DOWNHILL = np.array([-math.cos(SLOPE), 0.0, -math.sin(SLOPE)])
 
 
-def _state(t: float, feet: np.ndarray, feet_vel: np.ndarray, grf: np.ndarray) -> RobotState:
-    """A RobotState with the trunk still at COM0 and every foot reported in contact."""
-    return RobotState(
-        t=t,
-        base_pos=COM0.copy(),
-        R_WB=np.eye(3),
-        omega=np.zeros(3),
-        com=COM0.copy(),
-        com_vel=np.zeros(3),
-        feet_pos=feet.copy(),
-        J=np.tile(np.eye(3), (4, 1, 1)),
-        gravity_joints=np.zeros(12),
-        grf=grf.copy(),
-        contacts=np.ones(4, dtype=bool),
-        q=np.zeros(12),
-        qd=np.zeros(12),
-        feet_vel=feet_vel.copy(),
-    )
-
-
 def _crawl_with_a_sliding_foot(params: ControllerParams, leg: int, slide_ticks: tuple[int, int], speed: float, mu):
     """Crawl on synthetic states where ``leg`` slides down the local slope at ``speed`` [m/s] with Coulomb
     friction ``mu`` during the trunk ticks ``slide_ticks`` (first, last + 1); every other foot is still and
@@ -197,7 +178,7 @@ def _crawl_with_a_sliding_foot(params: ControllerParams, leg: int, slide_ticks: 
             vel[leg] = speed * DOWNHILL
             feet[leg] += vel[leg] * DT
             grf[leg] = fn * N_SLOPE - mu * fn * DOWNHILL  # Coulomb: at the cone's boundary, against the sliding
-        out = planner.update(k * DT, _state(k * DT, feet, vel, grf), Command(0.1))
+        out = planner.update(k * DT, synthetic_state(k * DT, feet, vel, grf, COM0), Command(0.1))
         history.append((planner.phase, planner.sm.swing_leg, out))
     return planner, history
 
