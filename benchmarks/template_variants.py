@@ -40,7 +40,6 @@ def variant(seed: int) -> dict:
         "seed": seed,
         "command": {"vx": 0.1, "vy": 0.0, "yaw_rate": 0.0},
         "goal": {"x_m": x_ramp_down + 3.5},
-        "controller": {"step_height_m": 0.14},
         "terrain": [
             {"type": "ramp", "x": 1.0, "length": 2.0, "width": 2.0, "angle_deg": up},
             {"type": "step", "x": 3.6, "height": step_up},
