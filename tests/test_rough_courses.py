@@ -5,55 +5,11 @@ support-triangle target's margin from every edge (the fix of a fall on the first
 
 from __future__ import annotations
 
-import random
-
 import numpy as np
 import pytest
+from rough_courses import rough_course, run_course, stairs  # benchmarks/rough_courses.py (pytest pythonpath)
 
 from quadcrawl.planning.body_motion import inside_triangle, support_triangle_target
-from quadcrawl.sim.runner import RunOptions, run_scenario
-from quadcrawl.sim.scenario import parse_scenario
-
-
-def rough_course(seed: int) -> dict:
-    """A scenario table of the kind: even seeds a step up and a step down, odd seeds blind stairs up."""
-    r = random.Random(seed)
-    vx = round(r.uniform(0.06, 0.08), 3)
-    x0 = round(r.uniform(0.8, 1.4), 2)
-    if seed % 2 == 0:
-        up, down, gap = round(r.uniform(0.08, 0.12), 3), -round(r.uniform(0.08, 0.12), 3), round(r.uniform(1.2, 1.8), 2)
-        terrain = [{"type": "step", "x": x0, "height": up}, {"type": "step", "x": x0 + gap, "height": down}]
-        goal = x0 + gap + 1.5
-    else:
-        rise, tread, n = round(r.uniform(0.09, 0.12), 3), round(r.uniform(0.40, 0.50), 3), r.randint(3, 5)
-        terrain = [
-            {"type": "stairs", "x": x0, "rise": rise, "tread": tread, "count": n, "direction": "up", "width": 2.0}
-        ]
-        goal = x0 + n * tread + 0.3
-    return {
-        "name": f"rough-{seed}",
-        "duration_s": 40.0 + (goal + 0.1) / vx,
-        "command": {"vx": vx},
-        "goal": {"x_m": goal},
-        "terrain": terrain,
-    }
-
-
-def run_course(table: dict) -> dict:
-    return run_scenario(parse_scenario(table, table["name"]), RunOptions(write_log=False)).metrics
-
-
-def stairs(vx: float, rise: float, tread: float, count: int, x0: float) -> dict:
-    goal = x0 + count * tread + 0.3
-    return {
-        "name": f"stairs-{vx}-{rise}-{tread}-{count}",
-        "duration_s": 40.0 + (goal + 0.1) / vx,
-        "command": {"vx": vx},
-        "goal": {"x_m": goal},
-        "terrain": [
-            {"type": "stairs", "x": x0, "rise": rise, "tread": tread, "count": count, "direction": "up", "width": 2.0}
-        ],
-    }
 
 
 def test_blind_stairs_at_a_slow_set_point_reach_the_top() -> None:

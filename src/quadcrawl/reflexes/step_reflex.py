@@ -46,6 +46,12 @@ def frontal_impact(
     its reference: measured on the 22 deg ramp, 60-100 N backwards with 3-6 cm of lag, while the foot flew
     at 0.6-1.1 times its reference's speed, 7-10 cm clear of the ground. A foot held by a riser moved at
     0.07-0.16 times its reference's speed; one that bounced off a riser's face, 5 times (stairs-blind)."""
+    mag = float(np.linalg.norm(grf))  # the force first: on most swing ticks it rejects alone
+    if mag < threshold_n:
+        return False
+    backward = -R_WS[:, 0]
+    if float(backward @ grf) < mag * np.cos(np.deg2rad(cone_deg)):
+        return False
     if foot_vel is not None and foot_ref_vel is not None:
         v_ref = float(R_WS[:, 0] @ foot_ref_vel)
         if v_ref < 0.2 or float(R_WS[:, 0] @ foot_vel) > 0.3 * v_ref:
@@ -55,12 +61,6 @@ def frontal_impact(
         thrown_off = float(np.linalg.norm(np.asarray(foot_vel) - foot_ref_vel)) > speed_ref
         if not (stopped or thrown_off):
             return False
-    mag = float(np.linalg.norm(grf))
-    if mag < threshold_n:
-        return False
-    backward = -R_WS[:, 0]
-    if float(backward @ grf) < mag * np.cos(np.deg2rad(cone_deg)):
-        return False
     lag = float(R_WS[:, 0] @ (foot_ref - foot_pos))
     return lag > lag_m
 

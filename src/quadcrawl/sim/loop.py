@@ -34,7 +34,15 @@ CommandSource = Callable[[float], Command]  # time [s] -> the user's set-point t
 def scenario_commands(scenario) -> CommandSource:
     """The command source of a scenario: its ``command`` table (constant or scheduled) at time t [s]."""
     at = scenario.command.at
-    return lambda t: Command(*at(t))
+    last: list = [None, STAND_STILL]  # the last (vx, vy, yaw_rate) row and its Command: built once per change
+
+    def command(t: float) -> Command:
+        row = at(t)
+        if row != last[0]:
+            last[0], last[1] = row, Command(*row)
+        return last[1]
+
+    return command
 
 
 class Observer(Protocol):
