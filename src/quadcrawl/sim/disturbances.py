@@ -4,8 +4,9 @@ Each item of a scenario's ``disturbance`` list acts at a point fixed in the trun
 with a force [N] and torque [N m] given in the world frame. :meth:`Disturbances.wrench_at` sums the active
 items into one world force and one world torque about the trunk's base origin; :meth:`Disturbances.apply`
 writes that wrench into MuJoCo's ``xfrc_applied`` (which acts at the body's centre of mass) and keeps the
-applied truth for the metrics. Carts and pulleys are valid in a scenario but simulated only from the
-disturbance-observer milestone on: they raise :class:`~quadcrawl.errors.UnsupportedFeatureError`.
+applied truth for the metrics. Carts and pulleys are bodies in the world, not forces
+(:mod:`quadcrawl.sim.bodies`): this class skips them; :meth:`World.external_wrench_truth
+<quadcrawl.sim.world.World.external_wrench_truth>` sums both kinds.
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from quadcrawl.errors import UnsupportedFeatureError
 from quadcrawl.sim.scenario import Cart, Disturbance, Pulley, Push, RandomSteps, Wrench
 
 __all__ = ["Disturbances", "RandomStepsForce"]
@@ -87,20 +87,15 @@ class Disturbances:
     """The disturbances of a scenario, summed into one trunk wrench per time step.
 
     ``items``: the scenario's ``disturbance`` tuple; ``rng``: the generator for random items; ``dt``: the
-    sampling period of random noise [s] (the simulation step). Raises ``UnsupportedFeatureError`` for carts
-    and pulleys.
+    sampling period of random noise [s] (the simulation step). Carts and pulleys in ``items`` are skipped
+    (they are bodies: :mod:`quadcrawl.sim.bodies`).
     """
 
     def __init__(self, items: tuple[Disturbance, ...], rng: np.random.Generator, dt: float) -> None:
         if not dt > 0.0:
             raise ValueError(f"dt must be > 0, got {dt}")
-        for item in items:
-            if isinstance(item, Cart | Pulley):
-                raise UnsupportedFeatureError(
-                    f"disturbance type {item.TYPE!r} is accepted by the schema but is simulated from the "
-                    "disturbance-observer milestone on"
-                )
-        self.items = tuple(items)
+        items = tuple(item for item in items if not isinstance(item, Cart | Pulley))
+        self.items = items
         self.dt = dt
         # Per item, as arrays once: (point_in_base (3,) [m], force (3,) [N] or unit direction,
         # torque (3,) [N m]).

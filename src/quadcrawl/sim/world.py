@@ -13,11 +13,14 @@ import mujoco
 import numpy as np
 
 from quadcrawl.config import SIM_DT
+from quadcrawl.errors import ScenarioError
 from quadcrawl.interface import JointReadings, Sensors
 from quadcrawl.mathx.rotations import quat_xyzw_to_matrix
 from quadcrawl.robot.description import load_description
+from quadcrawl.robot.bounds import trunk_bounding_box
 from quadcrawl.robot.mjcf import add_robot
 from quadcrawl.robot.model import LegKinematics, RobotModel
+from quadcrawl.sim.bodies import RopeBody, StartPose, add_disturbance_bodies
 from quadcrawl.sim.bridge import MjRobotIO, TruthState
 from quadcrawl.sim.disturbances import Disturbances
 from quadcrawl.sim.scenario import Scenario
@@ -73,6 +76,13 @@ class World:
         spec.option.impratio = FRICTION_IMPRATIO
         self.names = add_robot(spec, desc)
         self.terrain = build_terrain(spec, scenario, rng_terrain)
+        self._check_attachments(desc)
+        posture = np.asarray(posture, dtype=float)
+        self.start_pose = self._start_pose(posture)
+        # carts and pulleys: bodies on ropes (sim/bodies.py); the other disturbances are forces (xfrc_applied)
+        self.bodies: list[RopeBody] = add_disturbance_bodies(
+            spec, scenario.disturbance, self.names.base_body, self.start_pose, self.terrain.ground_height_at
+        )
         # Resting stones and bricks sleep until something touches them (MuJoCo's island sleeping): the same
         # physics at about half the cost on a stones field (measured: 138 -> 74 us per step, 70 stones).
         # The robot never sleeps.
@@ -83,11 +93,13 @@ class World:
         self.data = mujoco.MjData(self.model)
         self.io = MjRobotIO(self.model, self.names)
         self.trunk_body = self.model.body(self.names.base_body).id
+        for body in self.bodies:
+            body.bind(self.model)
         self.disturbances = Disturbances(scenario.disturbance, rng_dist, SIM_DT)
         self.sensor_model = SensorModel(scenario.sensors, rng_sensors)
         self._foot_force_sensors = bool(scenario.sensors.foot_force_sensors)  # read once: sensors() runs at 250 Hz
         self._shin_contact_sensors = bool(scenario.sensors.shin_contact_sensors)
-        self._place_robot(np.asarray(posture, dtype=float))
+        self._place_robot(posture)
 
     # -- construction -------------------------------------------------------------------------------------
     def _add_scenery(self, spec: mujoco.MjSpec) -> None:
@@ -113,18 +125,39 @@ class World:
             xyaxes=[0.91, -0.42, 0, 0.14, 0.30, 0.94],
         )
 
-    def _place_robot(self, posture: np.ndarray) -> None:
+    def _check_attachments(self, desc) -> None:
+        """Every rope is tied to the trunk: ``attach_in_base`` inside the trunk's bounding box (from the URDF's
+        collision shapes, :func:`~quadcrawl.robot.bounds.trunk_bounding_box`), else a ScenarioError."""
+        lo, hi = trunk_bounding_box(desc)
+        for i, item in enumerate(self.scenario.disturbance):
+            point = getattr(item, "attach_in_base", None)
+            if point is None:
+                continue
+            p = np.asarray(point, dtype=float)
+            if np.any(p < lo - 1e-9) or np.any(p > hi + 1e-9):
+                box = ", ".join(f"[{a:.3f}, {b:.3f}]" for a, b in zip(lo, hi, strict=True))
+                raise ScenarioError(
+                    f"scenario {self.scenario.source or self.scenario.name!r}: disturbance[{i}].attach_in_base: "
+                    f"{list(point)} is outside the trunk (its bounding box in the base frame: x, y, z in {box} m)"
+                )
+
+    def _start_pose(self, posture: np.ndarray) -> StartPose:
+        """The base's start: at the scenario's (x, y) and yaw, the feet of ``posture`` on the ground."""
         st = self.scenario.start
         x, y = st.position
-        yaw = np.deg2rad(st.yaw_deg)
+        yaw = float(np.deg2rad(st.yaw_deg))
         feet = LegKinematics(self.robot).foot_positions(posture)
         R = quat_xyzw_to_matrix(_yaw_quat_xyzw(yaw))
         feet_w = feet @ R.T + np.array([x, y, 0.0])
         ground = np.array([float(self.terrain.ground_height_at(fx)) for fx in feet_w[:, 0]])
         z = float(np.max(ground - feet_w[:, 2])) + self.robot.foot_radius
-        self.io.set_state(self.data, np.array([x, y, z]), _yaw_quat_xyzw(yaw), posture)
+        return StartPose(np.array([x, y, z]), yaw)
+
+    def _place_robot(self, posture: np.ndarray) -> None:
+        pose = self.start_pose
+        self.io.set_state(self.data, pose.position.copy(), _yaw_quat_xyzw(pose.yaw), posture)
         mujoco.mj_forward(self.model, self.data)
-        self.start_pos = np.array([x, y, z])
+        self.start_pos = pose.position.copy()
 
     # -- stepping -----------------------------------------------------------------------------------------
     @property
@@ -150,8 +183,28 @@ class World:
     def step(self, tau: np.ndarray) -> None:
         """Apply joint torques (12,) [Nm] and the disturbances, advance the physics by one tick."""
         self.io.write_torques(self.data, tau)
-        self.disturbances.apply(self.model, self.data, self.trunk_body, self.time)
+        t = self.time
+        self.disturbances.apply(self.model, self.data, self.trunk_body, t)
+        for body in self.bodies:
+            body.before_step(self.model, self.data, t)
         mujoco.mj_step(self.model, self.data)
+
+    def external_wrench_truth(self) -> np.ndarray:
+        """The true external wrench on the robot in the last step (6,): force [N] and torque [N m] about the
+        robot's whole-body CoM, world frame (the layout of ``RobotState.external_wrench``, the observer's
+        estimate). The sum of the force disturbances (``xfrc_applied``, which MuJoCo applies at the trunk's
+        CoM) and the ropes' pulls (MuJoCo's tendon-limit constraint forces at their attachment points); all
+        of the same step's kinematics. For the metrics; never given to the controller."""
+        data = self.data
+        com = data.subtree_com[self.trunk_body]
+        xf = data.xfrc_applied[self.trunk_body]
+        force = xf[:3].copy()
+        torque = xf[3:].copy() + np.cross(data.xipos[self.trunk_body] - com, xf[:3])
+        for body in self.bodies:
+            p, f = body.force_on_trunk(data)
+            force += f
+            torque += np.cross(p - com, f)
+        return np.concatenate([force, torque])
 
     # -- what an observer of the experiment measures (truth, never given to the controller) --------------
     def com_in_world(self) -> np.ndarray:

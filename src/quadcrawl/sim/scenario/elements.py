@@ -13,7 +13,7 @@ from typing import Any, ClassVar
 
 from quadcrawl.errors import ScenarioError
 from quadcrawl.estimation.sensor_check import SIGNALS as READING_SIGNALS
-from quadcrawl.schema import Schema, param
+from quadcrawl.schema import Schema, format_number, param
 
 __all__ = [
     "DEFAULT_FRICTION",
@@ -224,21 +224,39 @@ class Push(_Element):
 
 @dataclass(frozen=True)
 class Cart(_Element):
-    """A wheeled cart pulled on a rope that only pulls. Not simulated yet: a run refuses it."""
+    """A wheeled cart on the course behind the robot, pulled by a rope that only pulls (a MuJoCo body:
+    :mod:`quadcrawl.sim.bodies`), with loads dropped into it at given times."""
 
     TYPE: ClassVar[str] = "cart"
-    mass_kg: float = param(unit="kg", gt=0.0, doc="mass of the cart")
-    attach_in_base: tuple[float, float, float] = param(ROPE_ATTACH_IN_BASE, unit="m", doc="where the rope is tied")
+    mass_kg: float = param(unit="kg", gt=0.0, doc="mass of the empty cart")
+    loads: tuple[tuple[float, float], ...] = param(
+        (), layout="[t, kg]", doc="rows: at time t [s] a load of kg [kg] is dropped into the cart"
+    )
+    attach_in_base: tuple[float, float, float] = param(
+        ROPE_ATTACH_IN_BASE, unit="m", doc="where the rope is tied (inside the trunk's bounding box)"
+    )
     rope_length_m: float = param(1.0, unit="m", gt=0.0, doc="length of the rope")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for i, (t_load, kg) in enumerate(self.loads):
+            if not t_load >= 0.0:
+                self.fail(f"loads[{i}][0]", f"time must be >= 0, got {format_number(t_load)}")
+            if not kg > 0.0:
+                self.fail(f"loads[{i}][1]", f"mass must be > 0, got {format_number(kg)}")
 
 
 @dataclass(frozen=True)
 class Pulley(_Element):
-    """A mass hanging from a rope over a pulley. Not simulated yet: a run refuses it."""
+    """A load hanging from a moving pulley, its rope led horizontally back to the robot: up to m g / 2 pulling
+    backwards (a MuJoCo body: :mod:`quadcrawl.sim.bodies`)."""
 
     TYPE: ClassVar[str] = "pulley"
     mass_kg: float = param(unit="kg", gt=0.0, doc="the hanging mass")
-    attach_in_base: tuple[float, float, float] = param(ROPE_ATTACH_IN_BASE, unit="m", doc="where the rope is tied")
+    attach_in_base: tuple[float, float, float] = param(
+        ROPE_ATTACH_IN_BASE, unit="m", doc="where the rope is tied (inside the trunk's bounding box)"
+    )
+    slack_m: float = param(0.02, unit="m", ge=0.0, doc="rope slack at the start, before the load lifts")
 
 
 Disturbance = Wrench | RandomSteps | Push | Cart | Pulley

@@ -190,6 +190,21 @@ class Scenario(_Table, path=""):
             self.fail("name", "must not be empty")
         self._check_course()
         self._check_faults()
+        self._check_disturbances()
+        self._check_command()
+
+    def _check_disturbances(self) -> None:
+        for i, item in enumerate(self.disturbance):
+            for j, (t_load, _kg) in enumerate(getattr(item, "loads", ())):
+                if t_load > self.duration_s:
+                    self.fail(
+                        f"disturbance[{i}].loads[{j}][0]",
+                        f"time {format_number(t_load)} s is after the run's end (duration_s = "
+                        f"{format_number(self.duration_s)} s)",
+                    )
+
+    def _check_command(self) -> None:
+        pass
 
     def _check_faults(self) -> None:
         if self.sensors.foot_force_sensors:
