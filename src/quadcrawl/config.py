@@ -21,6 +21,7 @@ from quadcrawl.schema import ErrorFactory, Schema, describe_value, from_table, p
 __all__ = [
     "HYQ_STEPPING",
     "ControllerParams",
+    "DisturbanceObserverParams",
     "HeightReflexParams",
     "RENAMED_KEYS",
     "SIM_DT",
@@ -253,6 +254,31 @@ class SlipParams(Schema, path="controller.slip"):
     foot_lost_m: float = param(0.06, unit="m", gt=0.0, doc="slide from the touchdown point that makes a foot lost")
 
 
+@dataclass(frozen=True)
+class DisturbanceObserverParams(Schema, path="controller.observer"):
+    """Momentum-based disturbance observer (Section VIII, eqs. 32-36): the external wrench at the CoM."""
+
+    enabled: bool = param(True, doc="estimate the external wrench (RobotState.external_wrench; None when off)")
+    form: str = param(
+        "momentum",
+        choices=("momentum", "spatial"),
+        doc="eq. (34) on the centroidal momentum in world axes, or eq. (36) in trunk axes with the v x I v term",
+    )
+    gain_lin: Vec3 = param(
+        (10.0, 10.0, 10.0), unit="1/s", gt=0.0, broadcast=True, doc="G_lin: the force estimate's bandwidth"
+    )
+    gain_ang: Vec3 = param(
+        (10.0, 10.0, 10.0), unit="1/s", gt=0.0, broadcast=True, doc="G_ang: the torque estimate's bandwidth"
+    )
+    swing_force_ramp_n: tuple[float, float] = param(
+        (50.0, 150.0),
+        unit="N",
+        ge=0.0,
+        ordered=True,
+        doc="a swinging leg's estimated GRF counts from 0 at the first normal force to fully at the second",
+    )
+
+
 # ----------------------------------------------------------------------------------------------------------
 # The controller
 # ----------------------------------------------------------------------------------------------------------
@@ -332,6 +358,13 @@ class ControllerParams(Schema, path="controller"):
     fault_timeout_s: float = param(
         0.02, unit="s", gt=0.0, doc="a sensor fault shorter than this is ridden through; a longer one: safe stop"
     )
+    # -- external disturbances (Section VIII) --
+    disturbance_compensation: bool = param(
+        True, doc="W_d = W_vm + W_g - W_ext: the trunk controller takes the observer's estimate off (eq. 37)"
+    )
+    zmp_shift: bool = param(
+        True, doc="the body motion's CoM target moved by the ZMP shift of the estimated wrench (eqs. 38-40)"
+    )
     # -- the planner's parts --
     stepping: SteppingParams = param(HYQ_STEPPING, doc="heuristic stepping (eqs. 5-12)")
     terrain: TerrainParams = param(TerrainParams(), doc="terrain estimator (Section VI-C)")
@@ -339,6 +372,9 @@ class ControllerParams(Schema, path="controller"):
     step_reflex: StepReflexParams = param(StepReflexParams(), doc="step reflex (Section V-C)")
     height_reflex: HeightReflexParams = param(HeightReflexParams(), doc="height reflex (Section V-B)")
     slip: SlipParams = param(SlipParams(), doc="slip detection (Section V-A)")
+    observer: DisturbanceObserverParams = param(
+        DisturbanceObserverParams(), doc="disturbance observer (Section VIII)"
+    )
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -28,6 +29,7 @@ from quadcrawl.config import ControllerParams
 from quadcrawl.control.impedance import JointImpedance
 from quadcrawl.control.joint_references import JointReferences
 from quadcrawl.control.trunk import TrunkController
+from quadcrawl.estimation.disturbance_observer import DisturbanceObserver, contact_weights
 from quadcrawl.estimation.sensor_check import SensorCheck, SensorFaultEvent, stance_leg_velocity
 from quadcrawl.estimation.state import StateEstimator
 from quadcrawl.interface import (
@@ -74,6 +76,7 @@ class Controller:
         self.planner: Planner = planner or StandPlanner()
         self.posture = np.array([*p.posture_front, *p.posture_front, *p.posture_hind, *p.posture_hind])
         self.estimator = StateEstimator(robot, p.contact_threshold_n)
+        self.observer = DisturbanceObserver(robot, p.observer) if p.observer.enabled else None
         data = robot.model.createData()
         q0 = robot.q_pin(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), self.posture)
         pin.ccrba(robot.model, data, q0, np.zeros(robot.nv))
@@ -98,6 +101,8 @@ class Controller:
         self._shin_was = [False] * 4  # (4,) which shins touched at the last trunk tick
         self._started = False
         self.sensor_check.reset()
+        if self.observer is not None:
+            self.observer.reset()
         if isinstance(self.planner, SafeStopPlanner):  # the planner it took over from walks again
             self.planner = self.planner.previous
         self.safe_stop: SensorFaultEvent | None = None
@@ -143,11 +148,14 @@ class Controller:
         st = self.estimate(s)
         if self.sensor_check.twist_bad and self.plan is not None:
             st = stance_leg_velocity(st, self.plan.stance & (self.plan.load_scale > 0.5))
+        if self.observer is not None:
+            st = replace(st, external_wrench=self._observe(s, st))
         if not self._started:
             self.planner.reset(st.com, matrix_to_rpy(st.R_WB)[2], st.feet_pos)
             self._started = True
         plan = self.planner.update(s.t, st, command)
-        wrench = self.trunk.desired_wrench(plan.trunk, st.com, st.com_vel, st.R_WB, st.omega)
+        w_ext = st.external_wrench if self.params.disturbance_compensation else None
+        wrench = self.trunk.desired_wrench(plan.trunk, st.com, st.com_vel, st.R_WB, st.omega, w_ext)
         shin_legs = self._loaded_shins(st, plan)
         g = st.gravity_joints if self.params.leg_gravity_compensation else np.zeros(12)
         shin = {}
@@ -176,6 +184,19 @@ class Controller:
         self.references.update(st, plan)
         self.state, self.plan = st, plan
         self.trunk_out = TrunkOutput(wrench_des=wrench, grf=grf, tau_ff=self.tau_ff, qp_status=status)
+
+    def _observe(self, s: Sensors, st: RobotState) -> np.ndarray:
+        """The disturbance observer's estimate (6,) at this trunk tick (Section VIII): the measured centroidal
+        momentum against gravity and the estimated GRFs, a swinging leg's (planner's last output) counted only
+        as far as its force says it touches (:func:`contact_weights`)."""
+        obs = self.observer
+        h = obs.momentum(s.base_quat_xyzw, st.q, s.base_linvel_in_base, s.base_angvel_in_base, st.qd)
+        if self.plan is None:
+            weights = None
+        else:
+            swinging = ~self.plan.stance
+            weights = contact_weights(st.grf, self.plan.normals, swinging, self.params.observer.swing_force_ramp_n)
+        return obs.update(s.t, h, st.com, st.feet_pos, st.grf, weights, st.R_WB, st.omega).copy()
 
     def _loaded_shins(self, st: RobotState, plan: PlannerOutput) -> np.ndarray:
         """Legs whose shin touches something and may carry load (Section V-D); counts new shin contacts."""

@@ -146,6 +146,9 @@ class RobotState:
     shin_points: np.ndarray | None = None  # (4, 3) [m] shin contact points (NaN rows: none); None: no sensors
     shin_J: np.ndarray | None = None  # (4, 3, 3) Jacobians of those points w.r.t. the leg joints, world frame
     shin_normals: np.ndarray | None = None  # (4, 3) contact normals on the shins (into the shin), world frame
+    # (6,) [N, N m] the disturbance observer's estimate of the external wrench (Section VIII): force and torque
+    # about the CoM, world frame; None: no observer
+    external_wrench: np.ndarray | None = None
 
     @property
     def com_in_base(self) -> np.ndarray:

@@ -15,7 +15,12 @@ impedance-only ticks (1 kHz) alone, ``physics_step_us`` the physics step's, each
 through or not), the first :data:`MAX_FAULTS_LISTED`.
 
 The log holds one sample per trunk tick: t, com, com_des, base_pos, rpy, tau, grf_des, grf_true, contacts,
-dist_force (see :data:`SERIES`).
+dist_force, and the external wrench at the CoM (force, torque; world): wrench_true (the disturbances' truth) and
+wrench_est (the observer's estimate; NaN without an observer) (see :data:`SERIES`).
+
+``disturbance {force_rms_error_n, torque_rms_error_nm}`` (scenarios with a disturbance): the RMS of the norm of
+the observer's force and torque error against the true wrench at the robot's CoM, over the trunk ticks (None
+without an observer).
 """
 
 from __future__ import annotations
@@ -41,7 +46,10 @@ _DEMAND_BLOCK_TICKS = 1000
 
 MAX_FAULTS_LISTED = 20  # sensor faults listed in the metrics (a flapping sensor could give thousands)
 
-SERIES = ("t", "com", "com_des", "base_pos", "rpy", "tau", "grf_des", "grf_true", "contacts", "dist_force")
+SERIES = (
+    "t", "com", "com_des", "base_pos", "rpy", "tau", "grf_des", "grf_true", "contacts", "dist_force",
+    "wrench_true", "wrench_est",
+)  # fmt: skip
 
 # The metrics.json keys measured by the wall clock (they differ between two runs of the same scenario and seed);
 # every other key is a function of the scenario and its seed alone, bit for bit (docs/metrics.md).
@@ -144,6 +152,9 @@ class MetricsRecorder(Observer):
         s["grf_true"].append(foot_force)
         s["contacts"].append(ctrl.state.contacts.copy())
         s["dist_force"].append(world.disturbances.last_force_in_world.copy())
+        s["wrench_true"].append(true_wrench_at_com(world, com))
+        est = ctrl.state.external_wrench
+        s["wrench_est"].append(est.copy() if est is not None else _NO_ESTIMATE)
 
     def on_end(self, loop: ClosedLoop) -> None:
         self._reduce_demands()
@@ -232,5 +243,34 @@ class MetricsRecorder(Observer):
             "warnings": warnings,
         }
         if scenario.disturbance:
-            metrics["disturbance"] = {"force_rms_error_n": None, "torque_rms_error_nm": None}
+            metrics["disturbance"] = disturbance_errors(self.series["wrench_est"], self.series["wrench_true"])
         return metrics
+
+
+_NO_ESTIMATE = np.full(6, np.nan)
+_NO_ESTIMATE.flags.writeable = False
+
+
+def true_wrench_at_com(world, com: np.ndarray) -> np.ndarray:
+    """The disturbances' applied wrench (6,) [N, N m] at the robot's CoM ``com`` (3,) [m], world axes.
+
+    :class:`~quadcrawl.sim.disturbances.Disturbances` reports the torque about the trunk body's centre of mass
+    (where MuJoCo applies ``xfrc_applied``); about the whole robot's CoM it gains (x_trunk - x_com) x f."""
+    d = world.disturbances
+    f = d.last_force_in_world
+    r = world.data.xipos[world.trunk_body] - com
+    tau = d.last_torque_about_com_in_world + np.cross(r, f)
+    return np.concatenate((f, tau))
+
+
+def disturbance_errors(estimate: np.ndarray, truth: np.ndarray) -> dict[str, float | None]:
+    """``{force_rms_error_n, torque_rms_error_nm}``: RMS over the rows of |est - truth| for the force and the
+    torque parts of (n, 6) wrenches; None each without an estimate (NaN rows) or samples."""
+    est, tru = np.asarray(estimate, dtype=float).reshape(-1, 6), np.asarray(truth, dtype=float).reshape(-1, 6)
+    if est.shape[0] == 0 or not np.all(np.isfinite(est)):
+        return {"force_rms_error_n": None, "torque_rms_error_nm": None}
+    e = est - tru
+    return {
+        "force_rms_error_n": round(math.sqrt(float(np.mean(np.sum(e[:, :3] ** 2, axis=1)))), 3),
+        "torque_rms_error_nm": round(math.sqrt(float(np.mean(np.sum(e[:, 3:] ** 2, axis=1)))), 3),
+    }

@@ -1,0 +1,209 @@
+"""Momentum-based disturbance observer (Section VIII, eqs. 32-36): the external wrench at the CoM.
+
+The centroidal momentum h = [p_G, k_G] (linear momentum and angular momentum about the CoM, world axes) obeys
+
+    h_dot = W_known + W_ext,   W_known = [m g + sum_i f_i ;  sum_i (x_fi - x_com) x f_i]        (32)
+
+with f_i the ground reaction forces. The observer integrates the prediction from the known wrench and its own
+estimate and reads the estimate off the discrepancy with the measured momentum (eqs. 33-34):
+
+    h_hat(t) = h(0) + int_0^t (W_known + W_hat) dt,    W_hat = G (h - h_hat),   G = diag(G_lin, G_ang)
+
+so that dW_hat/dt = G (W_ext - W_hat): a first-order filter of the true wrench with time constant 1/G per axis.
+
+The spatial form (eqs. 35-36) writes the same balance in the trunk's axes at the CoM, where the rigid body's
+I_bar v_dot + v x* I_bar v = W: the integrated prediction is that of I_bar v and the nonlinear term
+v x* I_bar v = [omega x p_G ; omega x k_G] is compensated inside the integral (with I_bar v the measured
+momentum h in trunk axes, which holds the legs' own motion as well; ``form = "spatial"``). With equal gains on
+each axis both forms give the same estimate up to the discretisation; with unequal gains the spatial form
+applies them along the trunk's axes, eq. (34) along the world's.
+
+:class:`WrenchObserver` is the observer itself, on momenta and wrenches (no robot model: the synthetic
+rigid-body tests drive it directly). :class:`DisturbanceObserver` feeds it from the controller's estimate at
+each trunk tick: the measured momentum from Pinocchio's centroidal momentum (``computeCentroidalMomentum``,
+A_G(q) v) at the measured configuration and twist, the known wrench from gravity and the estimated GRFs
+(joint torques, or foot sensors where the robot has them).
+
+Contact switches: the GRF of a leg enters W_known with a weight in [0, 1] that the caller gives (the
+controller: see :func:`contact_weights`), never switched on or off at once, so the estimate has no jump at a
+lift-off or a touchdown.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from quadcrawl.config import DisturbanceObserverParams
+from quadcrawl.robot.model import RobotModel
+
+__all__ = ["DisturbanceObserver", "WrenchObserver", "contact_weights", "known_wrench"]
+
+
+def known_wrench(
+    mass: float,
+    gravity: np.ndarray,
+    com: np.ndarray,
+    feet_pos: np.ndarray,
+    grf: np.ndarray,
+    weights: np.ndarray | None = None,
+) -> np.ndarray:
+    """W_known of eq. (32) (6,): [m g + sum w_i f_i ; sum w_i (x_fi - x_com) x f_i] [N, N m], world axes.
+
+    ``gravity`` (3,) [m/s^2], ``com`` (3,), ``feet_pos`` (n, 3) [m], ``grf`` (n, 3) [N] the forces on the
+    feet, ``weights`` (n,) in [0, 1] per foot (None: all 1)."""
+    f = np.asarray(grf, dtype=float)
+    if weights is not None:
+        f = f * np.asarray(weights, dtype=float)[:, None]
+    r = np.asarray(feet_pos, dtype=float) - np.asarray(com, dtype=float)
+    w = np.empty(6)
+    w[:3] = mass * np.asarray(gravity, dtype=float) + f.sum(axis=0)
+    w[3:] = np.cross(r, f).sum(axis=0)
+    return w
+
+
+def contact_weights(
+    grf: np.ndarray, normals: np.ndarray, swinging: np.ndarray, ramp_n: tuple[float, float]
+) -> np.ndarray:
+    """Weights (4,) in [0, 1] of each leg's estimated GRF in W_known.
+
+    A leg the planner has down (stance, load and unload phases alike) counts fully: its estimated force
+    is a contact force, and the load / unload ramps bring it to zero and back smoothly. A swinging leg's
+    torque-based "force" is mostly its own inertia (not a force on the robot); it counts only in proportion to
+    its normal component, 0 below ``ramp_n[0]`` rising linearly to 1 at ``ramp_n[1]`` [N]: so a foot that
+    touches down before the planner has noticed adds its force without a jump, and an airborne leg none."""
+    f_n = np.einsum("ij,ij->i", np.asarray(grf, dtype=float), np.asarray(normals, dtype=float))
+    lo, hi = ramp_n
+    ramp = np.clip((f_n - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
+    return np.where(np.asarray(swinging, dtype=bool), ramp, 1.0)
+
+
+class WrenchObserver:
+    """The observer of eqs. (33)-(34) (``form = "momentum"``) or (36) (``form = "spatial"``) on momenta.
+
+    ``gain_lin``, ``gain_ang`` (3,) [1/s]: the diagonals of G_lin, G_ang. Call :meth:`update` once per tick with
+    the measured momentum and the known wrench; :attr:`wrench` holds the estimate (6,) [N, N m], world axes.
+    """
+
+    def __init__(self, gain_lin, gain_ang, form: str = "momentum") -> None:
+        if form not in ("momentum", "spatial"):
+            raise ValueError(f"form must be 'momentum' or 'spatial', got {form!r}")
+        self.gain = np.concatenate((np.broadcast_to(np.asarray(gain_lin, float), 3),
+                                    np.broadcast_to(np.asarray(gain_ang, float), 3)))  # fmt: skip
+        if not np.all(self.gain > 0.0):
+            raise ValueError(f"gains must be > 0, got {self.gain.tolist()}")
+        self.form = form
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the prediction; the next :meth:`update` starts from the momentum it measures, estimate zero."""
+        self.wrench = np.zeros(6)  # the estimate, world axes
+        self._h_hat: np.ndarray | None = None  # the prediction (world axes, or trunk axes in the spatial form)
+        self._w_hat = np.zeros(6)  # the estimate in the prediction's axes
+        self._rate_prev: np.ndarray | None = None  # the known rate of the last tick, prediction's axes
+        self._t: float | None = None
+
+    def update(
+        self,
+        t: float,
+        h: np.ndarray,
+        w_known: np.ndarray,
+        R_WB: np.ndarray | None = None,
+        omega: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The estimate (6,) [N, N m] (world axes, torque about the CoM) at time ``t`` [s] from the measured
+        centroidal momentum ``h`` (6,) [kg m/s, kg m^2/s] and the known wrench ``w_known`` (6,) (world axes).
+
+        The spatial form also needs the trunk orientation ``R_WB`` (3, 3) and angular velocity ``omega`` (3,)
+        [rad/s] (world). The known rate is integrated by the trapezoid rule between ticks, the estimate held
+        over the tick (eq. 33). Non-finite inputs hold the estimate; the prediction restarts where it continues
+        the estimate without a jump."""
+        spatial = self.form == "spatial"
+        if spatial:
+            if R_WB is None or omega is None:
+                raise ValueError("the spatial form needs R_WB and omega")
+            Rt = np.asarray(R_WB, dtype=float).T
+            h_b = np.concatenate((Rt @ h[:3], Rt @ h[3:]))
+            w_b = np.concatenate((Rt @ w_known[:3], Rt @ w_known[3:]))
+            om_b = Rt @ np.asarray(omega, dtype=float)
+            # eq. (36): d/dt (I v) = W_known + W_ext - v x* I v, the last term [w x p ; w x k] in trunk axes
+            rate = w_b - np.concatenate((np.cross(om_b, h_b[:3]), np.cross(om_b, h_b[3:])))
+            h_m = h_b
+        else:
+            rate = np.asarray(w_known, dtype=float)
+            h_m = np.asarray(h, dtype=float)
+        if not (np.all(np.isfinite(h_m)) and np.all(np.isfinite(rate)) and math.isfinite(t)):
+            self._rate_prev = None  # restart the integration at the next good tick
+            return self.wrench
+        if self._h_hat is None or self._rate_prev is None or self._t is None or not t > self._t:
+            # (re)start: the prediction that gives the current estimate at the measured momentum
+            self._h_hat = h_m - self._w_hat / self.gain
+        else:
+            dt = t - self._t
+            self._h_hat = self._h_hat + dt * (0.5 * (self._rate_prev + rate) + self._w_hat)  # eq. (33)
+            self._w_hat = self.gain * (h_m - self._h_hat)  # eq. (34) / (36)
+        self._rate_prev = rate
+        self._t = t
+        if spatial:
+            R = Rt.T
+            self.wrench = np.concatenate((R @ self._w_hat[:3], R @ self._w_hat[3:]))
+        else:
+            self.wrench = self._w_hat.copy()
+        return self.wrench
+
+
+class DisturbanceObserver:
+    """The observer on the robot: measured centroidal momentum (Pinocchio) and known wrench from the GRFs.
+
+    One instance per controller, updated at every trunk tick from what the sensors give (the measured
+    configuration and twist, the estimated GRFs); its own ``pinocchio.Data``."""
+
+    def __init__(self, robot: RobotModel, params: DisturbanceObserverParams) -> None:
+        self.robot = robot
+        self.params = params
+        self.data = robot.model.createData()
+        self.gravity = np.array(robot.model.gravity.linear)  # (3,) [m/s^2]
+        self.core = WrenchObserver(params.gain_lin, params.gain_ang, params.form)
+        self._q = robot.q_pin(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(12))
+        self._v = np.zeros(robot.nv)
+
+    def reset(self) -> None:
+        """Forget the prediction (the next update starts again from zero)."""
+        self.core.reset()
+
+    @property
+    def wrench(self) -> np.ndarray:
+        """The last estimate (6,): force [N] and torque about the CoM [N m], world axes."""
+        return self.core.wrench
+
+    def momentum(self, base_quat_xyzw, joint_pos, base_linvel_in_base, base_angvel_in_base, joint_vel) -> np.ndarray:
+        """The measured centroidal momentum h = A_G(q) v (6,): [m c_dot ; k_G] (world axes, about the CoM).
+
+        The base is put at the origin: the momentum about the CoM does not depend on where the robot is."""
+        rb, q, v = self.robot, self._q, self._v
+        q[3:7] = base_quat_xyzw
+        q[rb.q_sel] = joint_pos
+        v[:3] = base_linvel_in_base
+        v[3:6] = base_angvel_in_base
+        v[rb.v_sel] = joint_vel
+        hg = pin.computeCentroidalMomentum(rb.model, self.data, q, v)
+        return np.concatenate((hg.linear, hg.angular))
+
+    def update(
+        self,
+        t: float,
+        h: np.ndarray,
+        com: np.ndarray,
+        feet_pos: np.ndarray,
+        grf: np.ndarray,
+        weights: np.ndarray | None,
+        R_WB: np.ndarray,
+        omega: np.ndarray,
+    ) -> np.ndarray:
+        """The estimate (6,) at time ``t`` [s] from the measured momentum ``h`` (:meth:`momentum`), the CoM
+        (3,), the feet (4, 3) [m], their estimated GRFs (4, 3) [N] with ``weights`` (4,) (see
+        :func:`contact_weights`), the trunk orientation (3, 3) and angular velocity (3,) (world)."""
+        w_known = known_wrench(self.robot.mass, self.gravity, com, feet_pos, grf, weights)
+        return self.core.update(t, h, w_known, R_WB, omega)
