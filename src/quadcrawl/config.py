@@ -372,9 +372,7 @@ class ControllerParams(Schema, path="controller"):
     step_reflex: StepReflexParams = param(StepReflexParams(), doc="step reflex (Section V-C)")
     height_reflex: HeightReflexParams = param(HeightReflexParams(), doc="height reflex (Section V-B)")
     slip: SlipParams = param(SlipParams(), doc="slip detection (Section V-A)")
-    observer: DisturbanceObserverParams = param(
-        DisturbanceObserverParams(), doc="disturbance observer (Section VIII)"
-    )
+    observer: DisturbanceObserverParams = param(DisturbanceObserverParams(), doc="disturbance observer (Section VIII)")
 
     def __post_init__(self) -> None:
         super().__post_init__()
