@@ -6,7 +6,7 @@ than L and then only pulls (its force is >= 0), so the rope goes slack when the 
 the robot pulls; it is as stiff as MuJoCo's limit constraints (``solreflimit``), with no spring to tune
 against the 1 ms step. (A tendon spring with a dead band ``springlength = [0, L]`` would also pull only, but
 a stiff spring rings at the time step, a soft one stretches by centimetres.) The rope's tension is MuJoCo's own
-constraint force: the row of ``data.efc_force`` whose ``efc_type`` is a tendon limit of that tendon.
+constraint force (stiffened to a 5 ms time constant, :data:`ROPE_SOLREF`): the row of ``data.efc_force`` whose ``efc_type`` is a tendon limit of that tendon.
 
 - :class:`CartBody` (``cart``): a box chassis on four wheels, a free body on the course behind the robot.
   Each wheel is a body on a hinge about the chassis' y axis with a sphere for contact (analytic sphere-box and
@@ -76,6 +76,8 @@ PULLEY_TOP_HEIGHT = 2.6  # [m] the second fixed pulley (and the anchor) above th
 PULLEY_STRAND_GAP = 0.12  # [m] horizontal gap between the two strands that hold the moving pulley
 PULLEY_LOAD_HALF = 0.10  # [m] half size of the load's cube (drawn)
 
+ROPE_SOLREF = (0.005, 1.0)  # the rope's limit: time constant [s] (5 ticks) and damping ratio; MuJoCo's 0.02 s
+# default stretched it 1.5 cm under a 100 N pull, this stretches it 1 mm
 ROPE_WIDTH = 0.006  # [m] drawn
 ROPE_RGBA = (0.85, 0.75, 0.45, 1.0)
 _GEOM_GROUP = 3  # visual group of the bodies' geoms (not terrain, not robot)
@@ -112,6 +114,7 @@ def _add_rope(spec: mujoco.MjSpec, name: str, sites: list[str], length: float) -
     tendon = spec.add_tendon(name=name)
     tendon.limited = mujoco.mjtLimited.mjLIMITED_TRUE
     tendon.range = [0.0, length]
+    tendon.solref_limit = list(ROPE_SOLREF)
     tendon.width = ROPE_WIDTH
     tendon.rgba = list(ROPE_RGBA)
     for s in sites:

@@ -151,8 +151,9 @@ class MetricsRecorder(Observer):
         s["grf_des"].append(out.grf.copy())
         s["grf_true"].append(foot_force)
         s["contacts"].append(ctrl.state.contacts.copy())
-        s["dist_force"].append(world.disturbances.last_force_in_world.copy())
-        s["wrench_true"].append(true_wrench_at_com(world, com))
+        wrench_true = true_wrench_at_com(world, com)
+        s["dist_force"].append(wrench_true[:3].copy())  # forces and ropes
+        s["wrench_true"].append(wrench_true)
         est = ctrl.state.external_wrench
         s["wrench_est"].append(est.copy() if est is not None else _NO_ESTIMATE)
 
@@ -252,15 +253,11 @@ _NO_ESTIMATE.flags.writeable = False
 
 
 def true_wrench_at_com(world, com: np.ndarray) -> np.ndarray:
-    """The disturbances' applied wrench (6,) [N, N m] at the robot's CoM ``com`` (3,) [m], world axes.
-
-    :class:`~quadcrawl.sim.disturbances.Disturbances` reports the torque about the trunk body's centre of mass
-    (where MuJoCo applies ``xfrc_applied``); about the whole robot's CoM it gains (x_trunk - x_com) x f."""
-    d = world.disturbances
-    f = d.last_force_in_world
-    r = world.data.xipos[world.trunk_body] - com
-    tau = d.last_torque_about_com_in_world + np.cross(r, f)
-    return np.concatenate((f, tau))
+    """The true external wrench (6,) [N, N m] at the robot's CoM ``com`` (3,) [m], world axes: the force
+    disturbances and the ropes of carts and pulleys (:meth:`~quadcrawl.sim.world.World.external_wrench_truth`,
+    about the whole robot's CoM, which ``com`` is)."""
+    del com  # the world's truth is about the same CoM (data.subtree_com of the trunk)
+    return world.external_wrench_truth()
 
 
 def disturbance_errors(estimate: np.ndarray, truth: np.ndarray) -> dict[str, float | None]:
