@@ -205,7 +205,7 @@ def _cmd_view(args) -> int:
     scn = _load(args)
     ctrl = build_controller(ControllerParams.from_table(scn.controller))
     world = World(scn, ctrl.posture, robot=ctrl.robot)
-    ClosedLoop(world, ctrl, scenario_commands(scn)).run(scn.duration_s, [PassiveViewer()])
+    ClosedLoop(world, ctrl, scenario_commands(scn, ctrl)).run(scn.duration_s, [PassiveViewer()])
     return 0
 
 

@@ -162,9 +162,9 @@ def _simulate(scn, until_t: float | None = None, stop_on_goal: bool = True) -> t
     ctrl = build_controller(ControllerParams.from_table(scn.controller))
     world = World(scn, ctrl.posture, robot=ctrl.robot)
     rec = _Run()
-    fall, goal = FallCheck(), GoalCheck(scn.goal.x_m, stop=stop_on_goal)
+    fall, goal = FallCheck(), GoalCheck.of(scn.goal, stop=stop_on_goal)
     t_end = scn.duration_s if until_t is None else min(until_t, scn.duration_s)
-    ClosedLoop(world, ctrl, scenario_commands(scn)).run(t_end, [_Recorder(rec), fall, goal])
+    ClosedLoop(world, ctrl, scenario_commands(scn, ctrl)).run(t_end, [_Recorder(rec), fall, goal])
     rec.fell, rec.fall_reason = fall.fell, fall.reason or ""
     rec.goal_reached = goal.reached_before(fall)
     return rec, world

@@ -16,6 +16,7 @@ all run this loop; metrics, fall and goal checks, video, the viewer and progress
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Iterable
 from typing import Protocol
@@ -26,6 +27,7 @@ from quadcrawl.config import SIM_DT
 from quadcrawl.controller import Controller
 from quadcrawl.errors import QuadcrawlError
 from quadcrawl.interface import STAND_STILL, Command
+from quadcrawl.planning.navigation import WaypointFollower
 from quadcrawl.sim.faults import FaultInjector
 from quadcrawl.sim.world import World
 
@@ -34,8 +36,28 @@ __all__ = ["ClosedLoop", "CommandSource", "FallCheck", "GoalCheck", "Observer", 
 CommandSource = Callable[[float], Command]  # time [s] -> the user's set-point then
 
 
-def scenario_commands(scenario) -> CommandSource:
-    """The command source of a scenario: its ``command`` table (constant or scheduled) at time t [s]."""
+def scenario_commands(scenario, controller: Controller | None = None) -> CommandSource:
+    """The command source of a scenario: its ``command`` table (constant or scheduled) at time t [s].
+
+    With ``command.waypoints`` it is the heading follower (:class:`~quadcrawl.planning.navigation.WaypointFollower`)
+    fed with ``controller``'s own state estimate (``controller.state``: never the simulator's truth); before
+    the controller's first estimate it asks vx, vy with no turn. Waypoints need the controller.
+    """
+    cmd = scenario.command
+    if cmd.waypoints:
+        if controller is None:
+            raise QuadcrawlError("command.waypoints: the heading follower needs the controller's state estimate")
+        follower = WaypointFollower(cmd.waypoints, cmd.vx, cmd.vy)
+        straight = Command(cmd.vx, cmd.vy, 0.0)
+
+        def follow(t: float) -> Command:
+            state = controller.state
+            if state is None:
+                return straight
+            return follower.update_from_rotation(state.base_pos, state.R_WB)
+
+        follow.follower = follower  # type: ignore[attr-defined]
+        return follow
     at = scenario.command.at
     last: list = [None, STAND_STILL]  # the last (vx, vy, yaw_rate) row and its Command: built once per change
 
@@ -185,13 +207,34 @@ class FallCheck(Observer):
 
 
 class GoalCheck(Observer):
-    """Notes when the trunk's base first passes world ``x_m`` [m] (on trunk ticks) in ``time_s`` [s], and
-    stops the run there when ``stop``. ``x_m`` None: no goal, never reached."""
+    """Notes when the trunk's base first reaches the goal (on trunk ticks) in ``time_s`` [s], and stops the
+    run there when ``stop``: passing world ``x_m`` [m], or, with ``position`` (x, y) [m], its (x, y) within
+    ``radius_m`` [m] of it. No goal (both None): never reached. :meth:`of` builds it from a scenario's goal."""
 
-    def __init__(self, x_m: float | None, stop: bool = True) -> None:
+    def __init__(
+        self,
+        x_m: float | None,
+        stop: bool = True,
+        position: tuple[float, float] | None = None,
+        radius_m: float | None = None,
+    ) -> None:
+        if position is not None and (radius_m is None or x_m is not None):
+            raise ValueError("GoalCheck: a position goal needs radius_m and no x_m")
         self.x_m = x_m
+        self.position = None if position is None else (float(position[0]), float(position[1]))
+        self.radius_m = radius_m
         self.stop = stop
         self.time_s: float | None = None
+
+    @classmethod
+    def of(cls, goal, stop: bool = True) -> GoalCheck:
+        """The check of a scenario's :class:`~quadcrawl.sim.scenario.Goal`."""
+        return cls(goal.x_m, stop=stop, position=goal.position, radius_m=goal.radius_m)
+
+    @property
+    def defined(self) -> bool:
+        """Whether there is a goal."""
+        return self.x_m is not None or self.position is not None
 
     @property
     def reached(self) -> bool:
@@ -206,9 +249,14 @@ class GoalCheck(Observer):
         self.time_s = None
 
     def on_tick(self, loop: ClosedLoop) -> str | None:
-        if self.x_m is None or not loop.trunk or self.time_s is not None:
+        if not self.defined or not loop.trunk or self.time_s is not None:
             return None
-        if loop.world.base_pos_in_world()[0] >= self.x_m:
+        base = loop.world.base_pos_in_world()
+        if self.position is not None:
+            there = math.hypot(base[0] - self.position[0], base[1] - self.position[1]) <= self.radius_m
+        else:
+            there = base[0] >= self.x_m
+        if there:
             self.time_s = loop.world.time
             return "goal reached" if self.stop else None
         return None

@@ -167,7 +167,7 @@ class MetricsRecorder(Observer):
         fell, fall_reason = self.fall.fell, self.fall.reason
         if fell:
             log.info("fell: %s", fall_reason)
-        goal_x = scenario.goal.x_m
+        has_goal = scenario.goal.defined
         goal_time = self.goal.time_s if self.goal.reached_before(self.fall) else None
         status = ctrl.planner.status
         truth = world.truth()
@@ -175,7 +175,7 @@ class MetricsRecorder(Observer):
         sim_time, wall = world.time, loop.wall_s
         goal_reached = goal_time is not None
         stop = ctrl.safe_stop
-        success = (not fell) and stop is None and (goal_reached if goal_x is not None else True)
+        success = (not fell) and stop is None and (goal_reached if has_goal else True)
         distance = float(truth.base_pos[0] - self._start_xy[0])
         warnings = world.warnings()
         if self._saturated_ticks:
@@ -201,7 +201,7 @@ class MetricsRecorder(Observer):
             "perception": scenario.perception.mode,
             "success": bool(success),
             "fell": bool(fell),
-            "goal_reached": bool(goal_reached) if goal_x is not None else None,
+            "goal_reached": bool(goal_reached) if has_goal else None,
             "time_to_goal_s": round(goal_time, 3) if goal_time is not None else None,
             "distance_m": round(distance, 4),
             "mean_speed_mps": round(distance / sim_time, 4) if sim_time > 0 else 0.0,

@@ -63,7 +63,7 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
         out.mkdir(parents=True, exist_ok=True)  # fail before simulating, not after
     ctrl = build_controller(params)
     world = World(scenario, ctrl.posture, robot=ctrl.robot)
-    fall, goal = FallCheck(), GoalCheck(scenario.goal.x_m)
+    fall, goal = FallCheck(), GoalCheck.of(scenario.goal)
     recorder = MetricsRecorder(scenario, fall, goal)
     observers: list[Observer] = [recorder, fall, goal]
     video = None
@@ -74,7 +74,7 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
         observers.append(video)
     if opts.progress is not None:
         observers.append(Progress(opts.progress))
-    ClosedLoop(world, ctrl, scenario_commands(scenario)).run(scenario.duration_s, observers)
+    ClosedLoop(world, ctrl, scenario_commands(scenario, ctrl)).run(scenario.duration_s, observers)
     if out is not None:
         (out / "metrics.json").write_text(json.dumps(recorder.metrics, indent=2) + "\n")
         if opts.write_log:

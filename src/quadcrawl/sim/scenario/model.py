@@ -59,9 +59,27 @@ class Start(_Table, path="start"):
 
 @dataclass(frozen=True)
 class Goal(_Table, path="goal"):
-    """What success means beyond not falling."""
+    """What success means beyond not falling: passing a world x, or reaching a position (one of the two)."""
 
     x_m: float | None = param(None, unit="m", doc="success: the trunk passes this world x; unset: survive the duration")
+    position: tuple[float, float] | None = param(
+        None, unit="m", doc="success: the trunk's (x, y) comes within radius_m of this world (x, y) (instead of x_m)"
+    )
+    radius_m: float | None = param(None, unit="m", gt=0.0, doc="how near position counts as reached (with position)")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.position is not None and self.x_m is not None:
+            self.fail("position", "give either x_m or position, not both")
+        if self.position is not None and self.radius_m is None:
+            self.fail("radius_m", "is needed with position")
+        if self.position is None and self.radius_m is not None:
+            self.fail("radius_m", "has no meaning without position")
+
+    @property
+    def defined(self) -> bool:
+        """Whether there is a goal (else: survive the duration)."""
+        return self.x_m is not None or self.position is not None
 
 
 @dataclass(frozen=True)
@@ -78,9 +96,20 @@ class CommandSchedule(_Table, path="command"):
     schedule: tuple[tuple[float, float, float, float], ...] = param(
         (), layout="[t, vx, vy, yaw_rate]", doc="rows: from time t [s] on, that set-point; times increasing"
     )
+    waypoints: tuple[tuple[float, float], ...] = param(
+        (),
+        layout="[x, y]",
+        doc="heading follower (planning/navigation.py): the heading points at the next waypoint (world, m), passed "
+        "within 0.3 m; yaw rate 0.5 1/s x heading error, at most 0.1 rad/s; after the last the heading holds; "
+        "not with yaw_rate or schedule",
+    )
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.waypoints and self.schedule:
+            self.fail("waypoints", "cannot be combined with schedule (the follower sets the yaw rate)")
+        if self.waypoints and self.yaw_rate != 0.0:
+            self.fail("waypoints", "cannot be combined with yaw_rate (the follower sets the yaw rate)")
         previous = None
         for i, (t_row, *_) in enumerate(self.schedule):
             if t_row < 0.0:
@@ -191,7 +220,6 @@ class Scenario(_Table, path=""):
         self._check_course()
         self._check_faults()
         self._check_disturbances()
-        self._check_command()
 
     def _check_disturbances(self) -> None:
         for i, item in enumerate(self.disturbance):
@@ -202,9 +230,6 @@ class Scenario(_Table, path=""):
                         f"time {format_number(t_load)} s is after the run's end (duration_s = "
                         f"{format_number(self.duration_s)} s)",
                     )
-
-    def _check_command(self) -> None:
-        pass
 
     def _check_faults(self) -> None:
         if self.sensors.foot_force_sensors:
