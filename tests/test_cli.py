@@ -126,7 +126,7 @@ def test_bad_scenario_file_exits_2(name, words, tmp_path, capsys) -> None:
         (["run", "stand", "--set", "nonsense=1"], ("nonsense",)),
         (["run", "stand", "--set", "duration_s"], ("duration_s",)),
         (["run", "stand", "--duration", "-3"], ("duration_s",)),
-        (["run", str(SCENARIOS / "cart.toml")], ("cart",)),
+        (["run", str(SCENARIOS / "cart.toml")], ("cart", "disturbance[0].attach_in_base")),
         (["run", "stand", "--perception", "vision"], ("perception",)),
         (["bench", "--duration", "0"], ("--duration",)),
         (["bench", "--scenario", "no-such-scenario"], ("no-such-scenario",)),

@@ -8,7 +8,6 @@ import mujoco
 import numpy as np
 import pytest
 
-from quadcrawl.errors import UnsupportedFeatureError
 from quadcrawl.sim.disturbances import Disturbances
 from quadcrawl.sim.scenario import Cart, Pulley, Push, RandomSteps, Wrench
 
@@ -114,10 +113,13 @@ def test_random_steps_are_deterministic_and_independent_of_query_order() -> None
     np.testing.assert_array_equal(fa, [a.wrench_at(t, np.eye(3), np.zeros(3))[0] for t in times])
 
 
-@pytest.mark.parametrize(("item", "kind"), [(Cart(mass_kg=27.0), "cart"), (Pulley(mass_kg=15.0), "pulley")])
-def test_cart_and_pulley_are_not_simulated_yet(item: Cart | Pulley, kind: str) -> None:
-    with pytest.raises(UnsupportedFeatureError, match=rf"disturbance type '{kind}' is accepted by the schema"):
-        Disturbances((Push(0.0, 1.0, (1.0, 0.0, 0.0)), item), np.random.default_rng(0), DT)
+@pytest.mark.parametrize("item", [Cart(mass_kg=27.0), Pulley(mass_kg=15.0)])
+def test_cart_and_pulley_are_bodies_not_forces(item: Cart | Pulley) -> None:
+    """Carts and pulleys are MuJoCo bodies on ropes (tests/test_bodies.py): the force sum skips them."""
+    d = Disturbances((Push(0.0, 1.0, (1.0, 0.0, 0.0)), item), np.random.default_rng(0), DT)
+    assert d.items == (Push(0.0, 1.0, (1.0, 0.0, 0.0)),)
+    f, tau, _ = d.wrench_at(0.5, np.eye(3), np.zeros(3))
+    np.testing.assert_allclose(f, [1.0, 0.0, 0.0], atol=0.0)
 
 
 FREE_BOX = """
