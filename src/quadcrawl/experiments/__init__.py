@@ -46,10 +46,19 @@ class Experiment:
 
 
 # Imported after the classes above: each experiment module imports them from this (partly initialised) package.
+from quadcrawl.experiments import disturbance_bodies as _disturbance_bodies  # noqa: E402
 from quadcrawl.experiments import rescheduling as _rescheduling  # noqa: E402
 from quadcrawl.experiments import terrain_estimation as _terrain_estimation  # noqa: E402
 
-EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_rescheduling.EXPERIMENT, _terrain_estimation.EXPERIMENT)}
+EXPERIMENTS: dict[str, Experiment] = {
+    e.name: e
+    for e in (
+        _rescheduling.EXPERIMENT,
+        _terrain_estimation.EXPERIMENT,
+        _disturbance_bodies.WHEELBARROW,
+        _disturbance_bodies.PULL,
+    )
+}
 
 
 def get_experiment(name: str) -> Experiment:
