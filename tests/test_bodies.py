@@ -75,7 +75,7 @@ def test_cart_rope_goes_tight_when_pulled_and_slack_when_the_cart_runs_ahead() -
         tight.append(body.tension(data))
     assert max(tight) > 10.0  # it pulled
     assert data.xpos[chassis, 0] - x0 > 0.5  # the cart followed
-    assert body.rope_length(data) == pytest.approx(1.0, abs=0.01)  # no longer than the rope
+    assert body.rope_length(data) == pytest.approx(1.0, abs=0.02)  # the rope's length, stretched 1-2 %
     _, force = body.force_on_trunk(data)
     assert force[0] < 0.0  # the trunk is pulled back
     for _ in range(200):  # the trunk stops dead; the rolling cart runs on and the rope goes slack

@@ -6,7 +6,7 @@ than L and then only pulls (its force is >= 0), so the rope goes slack when the 
 the robot pulls; it is as stiff as MuJoCo's limit constraints (``solreflimit``), with no spring to tune
 against the 1 ms step. (A tendon spring with a dead band ``springlength = [0, L]`` would also pull only, but
 a stiff spring rings at the time step, a soft one stretches by centimetres.) The rope's tension is MuJoCo's own
-constraint force (stiffened to a 5 ms time constant, :data:`ROPE_SOLREF`): the row of ``data.efc_force`` whose ``efc_type`` is a tendon limit of that tendon.
+constraint force (softness :data:`ROPE_SOLREF`): the row of ``data.efc_force`` whose ``efc_type`` is a tendon limit of that tendon.
 
 - :class:`CartBody` (``cart``): a box chassis on four wheels, a free body on the course behind the robot.
   Each wheel is a body on a hinge about the chassis' y axis with a sphere for contact (analytic sphere-box and
@@ -63,6 +63,8 @@ CART_WHEEL_MASS_FRACTION = 0.04  # each wheel's share of the cart's mass [-]
 CART_ROLLING_FRICTION_M = 0.0024  # [m] MuJoCo rolling friction: 0.02 of the wheel's load at its 0.12 m radius
 CART_WHEEL_DAMPING = 0.07  # [N m s/rad] each hinge: about 0.5 N of drag per wheel at 0.1 m/s
 CART_FRICTION = 0.8  # sliding friction of the wheels [-]
+CART_CLEARANCE_M = 0.10  # [m] chassis centre above the axles: its bottom 0.16 m above the ground, clear of a
+# 22 deg crest between the axles (0.25 m tan 22 = 0.10 m)
 CART_HOOK_HEIGHT = 0.20  # [m] the rope's hook above the chassis' top, at its front (a handle)
 CART_START_SLACK_M = 0.02  # [m] the rope is this much short of tight at the start
 CART_CONTYPE = 4  # collides with the terrain (conaffinity 1), never with the robot (contype 2)
@@ -76,8 +78,9 @@ PULLEY_TOP_HEIGHT = 2.6  # [m] the second fixed pulley (and the anchor) above th
 PULLEY_STRAND_GAP = 0.12  # [m] horizontal gap between the two strands that hold the moving pulley
 PULLEY_LOAD_HALF = 0.10  # [m] half size of the load's cube (drawn)
 
-ROPE_SOLREF = (0.005, 1.0)  # the rope's limit: time constant [s] (5 ticks) and damping ratio; MuJoCo's 0.02 s
-# default stretched it 1.5 cm under a 100 N pull, this stretches it 1 mm
+ROPE_SOLREF = (0.02, 1.0)  # the rope's limit: time constant [s] and damping ratio (MuJoCo's default). It stretches
+# about 1.5 % under the cart's pull, as a real rope does; a stiffer 5 ms made the snap when the rope goes taut
+# behind a coasting cart 900 N instead of 250 N (measured on the wheelbarrow's first 30 s)
 ROPE_WIDTH = 0.006  # [m] drawn
 ROPE_RGBA = (0.85, 0.75, 0.45, 1.0)
 _GEOM_GROUP = 3  # visual group of the bodies' geoms (not terrain, not robot)
@@ -196,7 +199,7 @@ class CartBody(RopeBody):
         spec.body(trunk_body).add_site(name=self.attach_site, pos=list(self.attach_in_base), size=[0.015, 0, 0])
         # the hook at the chassis' front (+x of the chassis, which faces the robot), above its top
         hook_local = np.array([half[0], 0.0, half[2] + CART_HOOK_HEIGHT])
-        chassis_z_above_ground = r + 0.02  # chassis centre above the wheels' contact
+        chassis_z_above_ground = r + CART_CLEARANCE_M  # chassis centre above the wheels' contact
         back = -pose.rotation[:, 0]  # behind the robot, horizontal
         # place the hook so that the rope is CART_START_SLACK_M short of tight
         reach = max(item.rope_length_m - CART_START_SLACK_M, 1e-3)
