@@ -9,8 +9,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from quadcrawl.controller import build_controller
 from quadcrawl.config import ControllerParams
+from quadcrawl.controller import build_controller
 from quadcrawl.errors import ScenarioError
 from quadcrawl.robot.bounds import trunk_bounding_box
 from quadcrawl.robot.description import load_description
@@ -144,11 +144,17 @@ def test_trunk_bounding_box_holds_the_default_attachment() -> None:
 
 def test_attachment_outside_the_trunk_is_refused_naming_the_field() -> None:
     scenario = parse_scenario(
-        {"name": "c", "duration_s": 5.0, "disturbance": [{"type": "pulley", "mass_kg": 15.0, "attach_in_base": [-0.9, 0, 0]}]},
+        {
+            "name": "c",
+            "duration_s": 5.0,
+            "disturbance": [{"type": "pulley", "mass_kg": 15.0, "attach_in_base": [-0.9, 0, 0]}],
+        },
         "t",
     )
     ctrl = build_controller(ControllerParams())
-    with pytest.raises(ScenarioError, match=r"disturbance\[0\]\.attach_in_base: \[-0.9, 0.0, 0.0\] is outside the trunk"):
+    with pytest.raises(
+        ScenarioError, match=r"disturbance\[0\]\.attach_in_base: \[-0.9, 0.0, 0.0\] is outside the trunk"
+    ):
         World(scenario, ctrl.posture, robot=ctrl.robot)
 
 
@@ -157,7 +163,11 @@ def test_attachment_outside_the_trunk_is_refused_naming_the_field() -> None:
     [
         ({"type": "cart", "mass_kg": 0.0}, r"disturbance\[0\]\.mass_kg", "must be > 0"),
         ({"type": "pulley", "mass_kg": -1.0}, r"disturbance\[0\]\.mass_kg", "must be > 0"),
-        ({"type": "cart", "mass_kg": 12.0, "loads": [[-1.0, 5.0]]}, r"disturbance\[0\]\.loads\[0\]\[0\]", "must be >= 0"),
+        (
+            {"type": "cart", "mass_kg": 12.0, "loads": [[-1.0, 5.0]]},
+            r"disturbance\[0\]\.loads\[0\]\[0\]",
+            "must be >= 0",
+        ),
         ({"type": "cart", "mass_kg": 12.0, "loads": [[1.0, 0.0]]}, r"disturbance\[0\]\.loads\[0\]\[1\]", "must be > 0"),
         ({"type": "cart", "mass_kg": 12.0, "loads": [[1.0, 5], [11.0, 5]]}, r"loads\[1\]\[0\]", "after the run's end"),
         ({"type": "cart", "mass_kg": 12.0, "rope_length_m": 0.0}, r"disturbance\[0\]\.rope_length_m", "must be > 0"),
@@ -184,3 +194,14 @@ def test_crawling_away_lifts_the_pulley_load_and_feels_half_its_weight() -> None
     assert np.all(wrench[t < 0.2, :3] == 0.0)  # slack at the start: nothing yet
     est = res.series["wrench_est"]
     assert np.mean(est[late, 0]) == pytest.approx(np.mean(wrench[late, 0]), abs=15.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["wheelbarrow", "pull", "payload"])
+def test_disturbance_scenarios_reach_their_goals_at_the_defaults(name: str) -> None:
+    """The built-in scenarios of issue 12 at the default parameters (compensation on)."""
+    from quadcrawl.sim.runner import RunOptions, run_scenario
+    from quadcrawl.sim.scenario import load_scenario
+
+    m = run_scenario(load_scenario(name), RunOptions(write_log=False)).metrics
+    assert m["success"], m["warnings"]

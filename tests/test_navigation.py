@@ -67,14 +67,20 @@ def scenario(**tables) -> dict:
 @pytest.mark.parametrize(
     ("tables", "message"),
     [
-        ({"command": {"vx": 0.1, "yaw_rate": 0.1, "waypoints": [[1, 0]]}}, r"command.waypoints: cannot be combined with yaw_rate"),
+        (
+            {"command": {"vx": 0.1, "yaw_rate": 0.1, "waypoints": [[1, 0]]}},
+            r"command.waypoints: cannot be combined with yaw_rate",
+        ),
         (
             {"command": {"vx": 0.1, "schedule": [[0, 0.1, 0, 0]], "waypoints": [[1, 0]]}},
             r"command.waypoints: cannot be combined with schedule",
         ),
         ({"command": {"waypoints": [[1, 0, 2]]}}, r"command.waypoints"),
         ({"goal": {"position": [1.0, 2.0]}}, r"goal.radius_m: is needed with position"),
-        ({"goal": {"position": [1.0, 2.0], "radius_m": 0.4, "x_m": 3.0}}, r"goal.position: give either x_m or position"),
+        (
+            {"goal": {"position": [1.0, 2.0], "radius_m": 0.4, "x_m": 3.0}},
+            r"goal.position: give either x_m or position",
+        ),
         ({"goal": {"radius_m": 0.4}}, r"goal.radius_m: has no meaning without position"),
         ({"goal": {"position": [1.0, 2.0], "radius_m": 0.0}}, r"goal.radius_m: must be > 0"),
     ],

@@ -10,7 +10,7 @@ compensation" / "when the estimation is disabled"):
   ``wheelbarrow``). Plotted: the estimated wrench against the truth (Fig. 21), the trunk's pitch and the LH
   foot's GRF tracking, Z and X (Fig. 22). Measured: whether it reaches the top, and the LH GRF tracking
   error in stance (its 95th percentile and maximum, Z and X; the paper: always below 40 N in Z and 20 N in X
-  with the compensation).
+  with the compensation); for scale, the same course without the cart (``no_cart``).
 - ``pull`` (Figs. 23-24): HyQ crawls 3 m on flat ground while lifting a 15 kg load through a moving pulley
   (scenario ``pull``: 75 N backwards once the load is off the floor). Plotted: the estimated wrench against
   the truth (Fig. 24). Measured: success, the steady pull, its estimate, the moments (the paper: only f_x is
@@ -37,14 +37,16 @@ STEADY_AFTER_S = 8.0  # [s] the pulley's steady part of the run starts here (the
 CASES = {"on": True, "off": False}  # the observer's estimate used (compensation and ZMP shift) or not
 
 
-def _run(scenario_name: str, use_estimate: bool) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def _run(
+    scenario_name: str, use_estimate: bool, extra: tuple[str, ...] = ()
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     from quadcrawl.sim.runner import RunOptions, run_scenario
     from quadcrawl.sim.scenario import apply_overrides, load_scenario
 
     flag = "true" if use_estimate else "false"
     scenario = apply_overrides(
         load_scenario(scenario_name),
-        sets=[f"controller.disturbance_compensation={flag}", f"controller.zmp_shift={flag}"],
+        sets=[f"controller.disturbance_compensation={flag}", f"controller.zmp_shift={flag}", *extra],
     )
     res = run_scenario(scenario, RunOptions(write_log=False))
     return res.metrics, res.series
@@ -140,6 +142,8 @@ def run_wheelbarrow(out_dir: Path) -> ExperimentResult:
     png = Path(out_dir) / "wheelbarrow.png"
     _wheelbarrow_plot(runs, load_times, png)
     numbers = {case: _summary_numbers(m, s) for case, (m, s) in runs.items()}
+    # the same course without the cart: how well the LH GRF is tracked on this ramp with no disturbance at all
+    numbers["no_cart"] = _summary_numbers(*_run("wheelbarrow", True, ("disturbance=[]",)))
     numbers["scenario"] = {
         "cart_kg": scenario.disturbance[0].mass_kg,
         "loads": [list(row) for row in scenario.disturbance[0].loads],
@@ -147,14 +151,15 @@ def run_wheelbarrow(out_dir: Path) -> ExperimentResult:
         "goal_x_m": scenario.goal.x_m,
     }
     on, off = numbers["on"], numbers["off"]
-    lh = on["lh_grf_tracking"]
+    lh, bare = on["lh_grf_tracking"], numbers["no_cart"]["lh_grf_tracking"]
     passed = bool(on["success"])
     summary = (
         f"with compensation: {'reached' if on['success'] else 'did not reach'} x = {scenario.goal.x_m} m "
         f"(top of the ramp, cart over it) in {on['time_to_goal_s']} s, LH GRF error p95 Z {lh['z_p95_n']} N / "
         f"X {lh['x_p95_n']} N (max {lh['z_max_n']} / {lh['x_max_n']} N); without: "
         f"{'reached' if off['success'] else 'failed'} ({off['time_to_goal_s']} s), LH p95 Z "
-        f"{off['lh_grf_tracking']['z_p95_n']} N / X {off['lh_grf_tracking']['x_p95_n']} N."
+        f"{off['lh_grf_tracking']['z_p95_n']} N / X {off['lh_grf_tracking']['x_p95_n']} N; no cart: LH p95 Z "
+        f"{bare['z_p95_n']} N / X {bare['x_p95_n']} N."
     )
     paper = {
         "figures": "Figs. 20-22",

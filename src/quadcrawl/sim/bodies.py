@@ -5,8 +5,9 @@ to the range [0, L]. MuJoCo's tendon limit is a unilateral constraint: it acts o
 than L and then only pulls (its force is >= 0), so the rope goes slack when the cart runs ahead and tight when
 the robot pulls; it is as stiff as MuJoCo's limit constraints (``solreflimit``), with no spring to tune
 against the 1 ms step. (A tendon spring with a dead band ``springlength = [0, L]`` would also pull only, but
-a stiff spring rings at the time step, a soft one stretches by centimetres.) The rope's tension is MuJoCo's own
-constraint force (softness :data:`ROPE_SOLREF`): the row of ``data.efc_force`` whose ``efc_type`` is a tendon limit of that tendon.
+a stiff spring rings at the time step, and a tendon's damping acts on a slack rope too.) The rope's tension is
+MuJoCo's own constraint force (softness :data:`ROPE_SOLREF`): the row of ``data.efc_force`` whose
+``efc_type`` is a tendon limit of that tendon.
 
 - :class:`CartBody` (``cart``): a box chassis on four wheels, a free body on the course behind the robot.
   Each wheel is a body on a hinge about the chassis' y axis with a sphere for contact (analytic sphere-box and
@@ -244,7 +245,9 @@ class CartBody(RopeBody):
                 )
                 j = wheel.add_joint(name=f"{self.name}/axle_{tag}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0])
                 j.damping = [CART_WHEEL_DAMPING, 0.0, 0.0]
-                contact = wheel.add_geom(name=f"{self.name}/tyre_{tag}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0, 0])
+                contact = wheel.add_geom(
+                    name=f"{self.name}/tyre_{tag}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0, 0]
+                )
                 contact.mass = m_wheel
                 contact.condim = 6
                 contact.friction = [CART_FRICTION, 0.005, rolling_friction_m]

@@ -16,8 +16,8 @@ from quadcrawl.config import SIM_DT
 from quadcrawl.errors import ScenarioError
 from quadcrawl.interface import JointReadings, Sensors
 from quadcrawl.mathx.rotations import quat_xyzw_to_matrix
-from quadcrawl.robot.description import load_description
 from quadcrawl.robot.bounds import trunk_bounding_box
+from quadcrawl.robot.description import load_description
 from quadcrawl.robot.mjcf import add_robot
 from quadcrawl.robot.model import LegKinematics, RobotModel
 from quadcrawl.sim.bodies import RopeBody, StartPose, add_disturbance_bodies
