@@ -84,7 +84,7 @@ ROPE_SOLREF = (0.02, 1.0)  # the rope's limit: time constant [s] and damping rat
 # behind a coasting cart 900 N instead of 250 N (measured on the wheelbarrow's first 30 s)
 ROPE_WIDTH = 0.006  # [m] drawn
 ROPE_RGBA = (0.85, 0.75, 0.45, 1.0)
-_GEOM_GROUP = 3  # visual group of the bodies' geoms (not terrain, not robot)
+_GEOM_GROUP = 2  # the bodies' geoms: drawn by default (groups 0-2), apart from the terrain and robot (group 0)
 
 
 @dataclass(frozen=True)
