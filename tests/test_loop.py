@@ -176,17 +176,18 @@ def test_world_answers_feet_com_and_ground(stand) -> None:
 # bit-identical; the blind foothold's height by eq. (13) (a step along the plane from the lift-off foot, not
 # the plane's height) then moved them by under a millimetre. MuJoCo's elliptic friction cone (was pyramidal)
 # with impratio 10 (no creep of loaded feet) moved them again by 8 mm (the GRF QP's torque rows are never
-# active here), the default step height of 0.13 m (was 0.10) by 2 mm. The disturbance observer's compensation
-# (eq. 37, on by default; the estimate is the model's error on flat ground, ~5 N RMS) moved y by 1 mm and the GRF
-# tracking from 12.516 N to 12.11 N. A change of these numbers is a change of behaviour.
+# active here), the default step height of 0.13 m (was 0.10) by 2 mm. The disturbance observer (Section VIII, on
+# by default: on flat ground its estimate is the models' error, ~5 N and ~2 N m RMS while crawling) with its
+# compensation (eq. 37) and ZMP shift (eqs. 38-40) moved them by under 2 mm (with controller.observer.enabled =
+# false they are the numbers before it, bit for bit). A change of these numbers is a change of behaviour.
 FLAT_5S = {
-    "final_pose": {"x": 0.4204, "y": 0.0676, "yaw_deg": -0.713},
+    "final_pose": {"x": 0.4188, "y": 0.0646, "yaw_deg": -0.687},
     "touchdowns": 5,
-    "com_tracking_rms_m": 0.00391,
-    "grf_tracking_rms_n": 12.11,
-    "max_torque_ratio": 0.7591,
-    "min_stability_margin_m": 0.0539,
-    "distance_m": 0.4204,
+    "com_tracking_rms_m": 0.00385,
+    "grf_tracking_rms_n": 12.057,
+    "max_torque_ratio": 0.7549,
+    "min_stability_margin_m": 0.0551,
+    "distance_m": 0.4188,
     "fell": False,
     "warnings": [],
 }

@@ -365,6 +365,9 @@ class ControllerParams(Schema, path="controller"):
     zmp_shift: bool = param(
         True, doc="the body motion's CoM target moved by the ZMP shift of the estimated wrench (eqs. 38-40)"
     )
+    zmp_shift_max_m: float = param(
+        0.15, unit="m", ge=0.0, doc="ours: the longest ZMP shift of the CoM target (a wrong estimate stays harmless)"
+    )
     # -- the planner's parts --
     stepping: SteppingParams = param(HYQ_STEPPING, doc="heuristic stepping (eqs. 5-12)")
     terrain: TerrainParams = param(TerrainParams(), doc="terrain estimator (Section VI-C)")

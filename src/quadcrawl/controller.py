@@ -250,5 +250,6 @@ def build_controller(params: ControllerParams | None = None, robot: RobotModel |
 
     params = params or ControllerParams()
     robot = robot or RobotModel()
-    planner = CrawlPlanner(params, robot.hips_in_base, joint_limits=(robot.joint_lower, robot.joint_upper))
+    limits = (robot.joint_lower, robot.joint_upper)
+    planner = CrawlPlanner(params, robot.hips_in_base, joint_limits=limits, mass_kg=robot.mass)
     return Controller(robot, params, planner=planner)

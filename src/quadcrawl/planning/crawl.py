@@ -51,6 +51,7 @@ from quadcrawl.planning.body_motion import (
 from quadcrawl.planning.state_machine import CrawlStateMachine, Phase, Transition
 from quadcrawl.planning.stepping import StepPlan, blind_foothold, default_step, phase_durations
 from quadcrawl.planning.swing import StepReflexTrajectory, SwingTrajectory
+from quadcrawl.planning.zmp_shift import shifted_com_target
 from quadcrawl.reflexes.height_reflex import HeightReflex
 from quadcrawl.reflexes.slip import SlipDetector
 from quadcrawl.reflexes.step_reflex import StepReflex
@@ -81,8 +82,10 @@ class CrawlPlanner:
         params: ControllerParams,
         hips_in_base: np.ndarray,
         joint_limits: tuple[np.ndarray, np.ndarray] | None = None,
+        mass_kg: float | None = None,
     ) -> None:
         self.p = params
+        self.mass_kg = mass_kg  # [kg] the robot's, for the ZMP shift (eqs. 38-40; None: no shift)
         self._cos_touchdown_cone = math.cos(math.radians(params.touchdown.force_cone_deg))
         # (12,) [rad] lower and upper joint limits, leg order: a foot held back at the end of its leg's range is
         # no obstacle for the step reflex (None: unknown, never the case for a robot built from its URDF)
@@ -103,6 +106,7 @@ class CrawlPlanner:
     def reset(self, com_pos: np.ndarray, yaw: float, feet_pos: np.ndarray) -> None:
         """Start standing still at the given CoM (3,) [m], yaw [rad] and feet (4, 3) [m] (world)."""
         self.touchdowns = 0
+        self.zmp_offset = np.zeros(2)  # [m] the last ZMP shift of the CoM target (x, y; eq. 40)
         self.reschedules = 0  # active phases rescheduled after a set-point change (Section IV-D)
         self.resteps = 0  # stance feet lost and placed again (restep_lost_feet)
         self.transitions: list[Transition] = []  # every transition so far (for logs and tests)
@@ -150,6 +154,10 @@ class CrawlPlanner:
         # legs inside their workspace when the CoM must stand vertically over the support triangle.
         height = self.height * float(self.plane.normal[2]) if self.p.height_follows_slope else self.height
         com_tg = com_target_on_slope(proj, self.plane, height)  # eq. (2)
+        if self.p.zmp_shift and self.mass_kg is not None:  # eqs. (38)-(40): the ZMP, not the CoM, lands on proj
+            z_zmp = self.plane.height_at(float(proj[0]), float(proj[1]))
+            shifted = shifted_com_target(com_tg, st.external_wrench, self.mass_kg, z_zmp, self.p.zmp_shift_max_m)
+            self.zmp_offset, com_tg = shifted[:2] - com_tg[:2], shifted  # the footholds refer to the ZMP (ours)
         yaw_tg = yaw_from_ipsilateral_feet(feet)  # Fig. 4 right
         rpy_now = matrix_to_rpy(st.R_WB)
         roll, pitch = terrain_roll_pitch(self.plane.normal, yaw_tg)  # the plane's, about the target heading
@@ -177,7 +185,9 @@ class CrawlPlanner:
         # the base origin (HyQ's CoM is ~5 cm ahead of it) would make the crawl creep backwards by that offset
         # every cycle (ours).
         c, s = math.cos(self.yaw_des), math.sin(self.yaw_des)
-        com_x, com_y = st.com[0], st.com[1]
+        # With a ZMP shift (eq. 40) the CoM leans off the support by the shift: the footholds refer to the ZMP,
+        # or the crawl would step the lean ahead again every cycle and run faster than the set-point (ours).
+        com_x, com_y = st.com[0] - self.zmp_offset[0], st.com[1] - self.zmp_offset[1]
         lo = st.feet_pos[leg]
         dx, dy = lo[0] - com_x, lo[1] - com_y
         foot_h = np.array([c * dx + s * dy, -s * dx + c * dy, lo[2]])  # the lift-off foot in H (z: world)
