@@ -125,6 +125,11 @@ class Disturbances:
         self.last_force_in_world = np.zeros(3)
         self.last_torque_about_com_in_world = np.zeros(3)
 
+    @property
+    def random_steps(self) -> list[RandomStepsForce]:
+        """The force profiles (levels, noise) of the ``random_steps`` items, in the order of the items."""
+        return [self._random[i] for i in sorted(self._random)]
+
     def _active_forces(self, t: float) -> list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray]]:
         """(point_in_base [m], force [N], torque [N m]) of each item active at t [s]; world-frame vectors."""
         active = []
