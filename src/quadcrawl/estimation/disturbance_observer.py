@@ -14,9 +14,11 @@ so that dW_hat/dt = G (W_ext - W_hat): a first-order filter of the true wrench w
 The spatial form (eqs. 35-36) writes the same balance in the trunk's axes at the CoM, where the rigid body's
 I_bar v_dot + v x* I_bar v = W: the integrated prediction is that of I_bar v and the nonlinear term
 v x* I_bar v = [omega x p_G ; omega x k_G] is compensated inside the integral (with I_bar v the measured
-momentum h in trunk axes, which holds the legs' own motion as well; ``form = "spatial"``). With equal gains on
-each axis both forms give the same estimate up to the discretisation; with unequal gains the spatial form
-applies them along the trunk's axes, eq. (34) along the world's.
+momentum h in trunk axes, which holds the legs' own motion as well; ``form = "spatial"``). Its estimate is a
+first-order filter of the wrench *in trunk axes*: a wrench fixed in the world turns there while the trunk turns,
+and the estimate lags it by about |omega| / G of its size (0.5 % at a crawl's 0.05 rad/s and G = 10; eq. (34)
+filters in world axes and has no such lag). Otherwise, with equal gains on each axis, both forms give the same
+estimate; with unequal gains the spatial form applies them along the trunk's axes, eq. (34) along the world's.
 
 :class:`WrenchObserver` is the observer itself, on momenta and wrenches (no robot model: the synthetic
 rigid-body tests drive it directly). :class:`DisturbanceObserver` feeds it from the controller's estimate at
