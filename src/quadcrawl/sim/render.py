@@ -15,6 +15,7 @@ import numpy as np
 
 from quadcrawl.errors import QuadcrawlError
 from quadcrawl.sim.loop import ClosedLoop, Observer
+from quadcrawl.sim.render_forces import draw_forces
 
 __all__ = ["VIDEO_FPS", "FollowRenderer", "PassiveViewer", "VideoRecorder", "write_video"]
 
@@ -36,12 +37,15 @@ class FollowRenderer:
         self.world = world
         self.camera = world.model.camera("follow").id
 
-    def render(self) -> np.ndarray:
-        """The current frame (H, W, 3) uint8. Shadows and reflections are off: on a CPU (software EGL) they
-        cost ~3x the rest of the frame (measured: 169 ms against 52 ms at 640x480)."""
+    def render(self, loop: ClosedLoop | None = None) -> np.ndarray:
+        """The current frame (H, W, 3) uint8; with the closed ``loop``, the forces drawn in (GRFs, estimated
+        external force, ZMP: :mod:`quadcrawl.sim.render_forces`). Shadows and reflections are off: on a CPU
+        (software EGL) they cost ~3x the rest of the frame (measured: 169 ms against 52 ms at 640x480)."""
         self._r.update_scene(self.world.data, camera=self.camera)
         self._r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         self._r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        if loop is not None:
+            draw_forces(self._r.scene, loop)
         return self._r.render().copy()
 
     def close(self) -> None:
@@ -78,7 +82,7 @@ class VideoRecorder(Observer):
 
     def on_tick(self, loop: ClosedLoop) -> None:
         if loop.world.time >= self._next_t:
-            self.frames.append(self._renderer.render())
+            self.frames.append(self._renderer.render(loop))
             self._next_t += 1.0 / self.fps
         return None
 
