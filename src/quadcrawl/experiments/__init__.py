@@ -46,7 +46,9 @@ class Experiment:
 
 
 # Imported after the classes above: each experiment module imports them from this (partly initialised) package.
+from quadcrawl.experiments import compensation as _compensation  # noqa: E402
 from quadcrawl.experiments import disturbance_bodies as _disturbance_bodies  # noqa: E402
+from quadcrawl.experiments import observer as _observer  # noqa: E402
 from quadcrawl.experiments import rescheduling as _rescheduling  # noqa: E402
 from quadcrawl.experiments import terrain_estimation as _terrain_estimation  # noqa: E402
 
@@ -55,6 +57,8 @@ EXPERIMENTS: dict[str, Experiment] = {
     for e in (
         _rescheduling.EXPERIMENT,
         _terrain_estimation.EXPERIMENT,
+        _observer.EXPERIMENT,
+        _compensation.EXPERIMENT,
         _disturbance_bodies.WHEELBARROW,
         _disturbance_bodies.PULL,
     )
