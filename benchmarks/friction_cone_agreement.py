@@ -104,8 +104,8 @@ def measure(name: str, cone: str | None = None, seed: int | None = None) -> dict
     if cone is not None:
         world.model.opt.cone = CONES[cone]
     used = "elliptic" if world.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC else "pyramidal"
-    fall, goal, agree = FallCheck(), GoalCheck(scenario.goal.x_m), ConeAgreement()
-    ClosedLoop(world, ctrl, scenario_commands(scenario)).run(scenario.duration_s, [fall, goal, agree])
+    fall, goal, agree = FallCheck(), GoalCheck.of(scenario.goal), ConeAgreement()
+    ClosedLoop(world, ctrl, scenario_commands(scenario, ctrl)).run(scenario.duration_s, [fall, goal, agree])
     frac = (lambda c: round(c / agree.loaded, 4)) if agree.loaded else (lambda c: float("nan"))
     return {
         "scenario": scenario.name,
