@@ -181,13 +181,13 @@ def test_world_answers_feet_com_and_ground(stand) -> None:
 # compensation (eq. 37) and ZMP shift (eqs. 38-40) moved them by under 2 mm (with controller.observer.enabled =
 # false they are the numbers before it, bit for bit). A change of these numbers is a change of behaviour.
 FLAT_5S = {
-    "final_pose": {"x": 0.4188, "y": 0.0646, "yaw_deg": -0.687},
+    "final_pose": {"x": 0.4195, "y": 0.0643, "yaw_deg": -0.714},
     "touchdowns": 5,
-    "com_tracking_rms_m": 0.00385,
-    "grf_tracking_rms_n": 12.057,
-    "max_torque_ratio": 0.7549,
-    "min_stability_margin_m": 0.0551,
-    "distance_m": 0.4188,
+    "com_tracking_rms_m": 0.00388,
+    "grf_tracking_rms_n": 12.045,
+    "max_torque_ratio": 0.7555,
+    "min_stability_margin_m": 0.0557,
+    "distance_m": 0.4195,
     "fell": False,
     "warnings": [],
 }

@@ -270,6 +270,12 @@ class DisturbanceObserverParams(Schema, path="controller.observer"):
     gain_ang: Vec3 = param(
         (10.0, 10.0, 10.0), unit="1/s", gt=0.0, broadcast=True, doc="G_ang: the torque estimate's bandwidth"
     )
+    joint_limit_margin_rad: float = param(
+        0.01,
+        unit="rad",
+        ge=0.0,
+        doc="the estimate holds while a loaded leg's joint is this close to a limit (its torque misses the stop's)",
+    )
     swing_force_ramp_n: tuple[float, float] = param(
         (50.0, 150.0),
         unit="N",

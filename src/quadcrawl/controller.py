@@ -77,6 +77,7 @@ class Controller:
         self.posture = np.array([*p.posture_front, *p.posture_front, *p.posture_hind, *p.posture_hind])
         self.estimator = StateEstimator(robot, p.contact_threshold_n)
         self.observer = DisturbanceObserver(robot, p.observer) if p.observer.enabled else None
+        self._q_lower, self._q_upper = np.asarray(robot.joint_lower), np.asarray(robot.joint_upper)
         data = robot.model.createData()
         q0 = robot.q_pin(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), self.posture)
         pin.ccrba(robot.model, data, q0, np.zeros(robot.nv))
@@ -188,14 +189,21 @@ class Controller:
     def _observe(self, s: Sensors, st: RobotState) -> np.ndarray:
         """The disturbance observer's estimate (6,) at this trunk tick (Section VIII): the measured centroidal
         momentum against gravity and the estimated GRFs, a swinging leg's (planner's last output) counted only
-        as far as its force says it touches (:func:`contact_weights`)."""
-        obs = self.observer
-        h = obs.momentum(s.base_quat_xyzw, st.q, s.base_linvel_in_base, s.base_angvel_in_base, st.qd)
+        as far as its force says it touches (:func:`contact_weights`); held while a shin touches something or a
+        loaded leg's joint is at a limit (then its joint torques miss the load the shin or the stop takes)."""
+        obs, p = self.observer, self.params.observer
+        if st.shin_points is not None and not np.isnan(st.shin_points[:, 0]).all():
+            return obs.hold().copy()  # a shin's load is not in the torque-based GRFs: hold the estimate
         if self.plan is None:
             weights = None
         else:
-            swinging = ~self.plan.stance
-            weights = contact_weights(st.grf, self.plan.normals, swinging, self.params.observer.swing_force_ramp_n)
+            weights = contact_weights(st.grf, self.plan.normals, ~self.plan.stance, p.swing_force_ramp_n)
+        if st.J is not None and s.foot_force_in_world is None:  # torque-based GRFs: a joint stop's torque is unseen
+            margin = p.joint_limit_margin_rad
+            at_limit = ((st.q <= self._q_lower + margin) | (st.q >= self._q_upper - margin)).reshape(4, 3).any(axis=1)
+            if (at_limit & (weights > 0.0 if weights is not None else True)).any():
+                return obs.hold().copy()
+        h = obs.momentum(s.base_quat_xyzw, st.q, s.base_linvel_in_base, s.base_angvel_in_base, st.qd)
         return obs.update(s.t, h, st.com, st.feet_pos, st.grf, weights, st.R_WB, st.omega).copy()
 
     def _loaded_shins(self, st: RobotState, plan: PlannerOutput) -> np.ndarray:

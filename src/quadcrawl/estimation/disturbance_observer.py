@@ -28,7 +28,10 @@ A_G(q) v) at the measured configuration and twist, the known wrench from gravity
 
 Contact switches: the GRF of a leg enters W_known with a weight in [0, 1] that the caller gives (the
 controller: see :func:`contact_weights`), never switched on or off at once, so the estimate has no jump at a
-lift-off or a touchdown.
+lift-off or a touchdown. A shin contact (Section V-D) is a contact force the joint torques cannot tell from the
+foot's (three torques, two unknown forces): the torque-based foot force is then wrong by up to the shin's load
+(measured on the 22 deg ramp: 190 N on a front foot whose shin touched the ramp), so while a shin touches, the
+observer holds its estimate (:meth:`WrenchObserver.hold`) and resumes from it afterwards.
 """
 
 from __future__ import annotations
@@ -106,6 +109,14 @@ class WrenchObserver:
         self._w_hat = np.zeros(6)  # the estimate in the prediction's axes
         self._rate_prev: np.ndarray | None = None  # the known rate of the last tick, prediction's axes
         self._t: float | None = None
+        self.held_ticks = 0  # ticks :meth:`hold` kept the estimate (diagnostic)
+
+    def hold(self) -> np.ndarray:
+        """Keep the estimate for this tick without integrating (the known wrench is not known now); the next
+        :meth:`update` restarts the prediction where it continues the estimate without a jump."""
+        self._rate_prev = None
+        self.held_ticks += 1
+        return self.wrench
 
     def update(
         self,
@@ -209,3 +220,7 @@ class DisturbanceObserver:
         :func:`contact_weights`), the trunk orientation (3, 3) and angular velocity (3,) (world)."""
         w_known = known_wrench(self.robot.mass, self.gravity, com, feet_pos, grf, weights)
         return self.core.update(t, h, w_known, R_WB, omega)
+
+    def hold(self) -> np.ndarray:
+        """The estimate kept for this tick (see :meth:`WrenchObserver.hold`)."""
+        return self.core.hold()
