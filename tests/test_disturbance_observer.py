@@ -190,6 +190,24 @@ def test_non_finite_readings_hold_the_estimate_and_it_continues_without_a_jump()
         WrenchObserver(1.0, 1.0, "other")
 
 
+def test_a_hold_keeps_the_estimate_and_the_observer_resumes_from_it() -> None:
+    obs = WrenchObserver(10.0, 10.0)
+    h = np.zeros(6)
+    for k in range(100):
+        h[0] = 50.0 * k * DT_TRUNK
+        obs.update(k * DT_TRUNK, h, np.zeros(6))
+    before = obs.wrench.copy()
+    for k in range(100, 150):  # the known wrench is unknown for 0.2 s (a shin contact, a joint at its stop)
+        assert np.array_equal(obs.hold(), before)
+    assert obs.held_ticks == 50
+    h[0] += 10.0  # the momentum moved meanwhile: no jump when the observer resumes
+    assert np.allclose(obs.update(150 * DT_TRUNK, h, np.zeros(6)), before)
+    for k in range(151, 300):
+        h[0] += 50.0 * DT_TRUNK
+        obs.update(k * DT_TRUNK, h, np.zeros(6))
+    assert obs.wrench[0] == pytest.approx(50.0, abs=0.5)
+
+
 def test_the_known_wrench_is_gravity_plus_the_weighted_grfs_and_their_moments() -> None:
     com = np.array([0.1, 0.0, 0.5])
     feet = np.array([[0.5, 0.3, 0.0], [0.5, -0.3, 0.0], [-0.3, 0.3, 0.0], [-0.3, -0.3, 0.0]])
