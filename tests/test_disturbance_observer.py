@@ -197,7 +197,7 @@ def test_a_hold_keeps_the_estimate_and_the_observer_resumes_from_it() -> None:
         h[0] = 50.0 * k * DT_TRUNK
         obs.update(k * DT_TRUNK, h, np.zeros(6))
     before = obs.wrench.copy()
-    for k in range(100, 150):  # the known wrench is unknown for 0.2 s (a shin contact, a joint at its stop)
+    for _ in range(100, 150):  # the known wrench is unknown for 0.2 s (a shin contact, a joint at its stop)
         assert np.array_equal(obs.hold(), before)
     assert obs.held_ticks == 50
     h[0] += 10.0  # the momentum moved meanwhile: no jump when the observer resumes

@@ -178,16 +178,16 @@ def test_world_answers_feet_com_and_ground(stand) -> None:
 # with impratio 10 (no creep of loaded feet) moved them again by 8 mm (the GRF QP's torque rows are never
 # active here), the default step height of 0.13 m (was 0.10) by 2 mm. The disturbance observer (Section VIII, on
 # by default: on flat ground its estimate is the models' error, ~5 N and ~2 N m RMS while crawling) with its
-# compensation (eq. 37) and ZMP shift (eqs. 38-40) moved them by under 2 mm (with controller.observer.enabled =
+# compensation (eq. 37) and ZMP shift (eqs. 38-40) moved them by under 1 mm (with controller.observer.enabled =
 # false they are the numbers before it, bit for bit). A change of these numbers is a change of behaviour.
 FLAT_5S = {
-    "final_pose": {"x": 0.4195, "y": 0.0643, "yaw_deg": -0.714},
+    "final_pose": {"x": 0.4204, "y": 0.067, "yaw_deg": -0.743},
     "touchdowns": 5,
-    "com_tracking_rms_m": 0.00388,
-    "grf_tracking_rms_n": 12.045,
-    "max_torque_ratio": 0.7555,
-    "min_stability_margin_m": 0.0557,
-    "distance_m": 0.4195,
+    "com_tracking_rms_m": 0.00393,
+    "grf_tracking_rms_n": 12.098,
+    "max_torque_ratio": 0.7594,
+    "min_stability_margin_m": 0.0538,
+    "distance_m": 0.4204,
     "fell": False,
     "warnings": [],
 }

@@ -102,3 +102,25 @@ def test_the_crawl_moves_its_com_target_by_the_shift_when_on() -> None:
     assert shifted - plain == pytest.approx([*zmp_shift(w, M, h), 0.0], abs=1e-9)
     assert shifted[0] - plain[0] > 0.04  # leans forward against the pull
     assert np.array_equal(_first_target(w, zmp_shift=False), plain)
+
+
+def test_the_crawls_shift_follows_a_low_passed_estimate() -> None:
+    """A push of a few tenths of a second barely leans the next body motion; a pull that lasts fully."""
+    from quadcrawl.planning.zmp_shift import ZmpShift
+
+    z = ZmpShift(M, 1.0, 0.15)
+    pull = np.array([-75.0, 0, 0, 0, 0, 0])
+    z.update(0.004, np.zeros(6))
+    for _ in range(75):  # 0.3 s of it
+        z.update(0.004, pull)
+    assert z.wrench[0] == pytest.approx(-75.0 * (1.0 - np.exp(-0.3)), rel=1e-9)  # first order, tau = 1 s
+    for _ in range(1500):  # 6 s more
+        z.update(0.004, pull)
+    tg = z.target(np.array([0.0, 0.0, H]), 0.0)
+    assert tg[0] == pytest.approx(37.5 / 833.85, rel=3e-3)  # e^-6.3 of the way left
+    z.update(0.004, np.full(6, np.nan))  # skipped
+    assert np.all(np.isfinite(z.wrench))
+    z0 = ZmpShift(M, 0.0, 0.15)  # no filter: the estimate itself
+    z0.update(0.004, np.zeros(6))
+    z0.update(0.004, pull)
+    assert np.array_equal(z0.wrench, pull)

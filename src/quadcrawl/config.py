@@ -371,6 +371,9 @@ class ControllerParams(Schema, path="controller"):
     zmp_shift: bool = param(
         True, doc="the body motion's CoM target moved by the ZMP shift of the estimated wrench (eqs. 38-40)"
     )
+    zmp_shift_filter_s: float = param(
+        1.0, unit="s", ge=0.0, doc="ours: the ZMP shift follows the estimate low-passed with this time constant"
+    )
     zmp_shift_max_m: float = param(
         0.15, unit="m", ge=0.0, doc="ours: the longest ZMP shift of the CoM target (a wrong estimate stays harmless)"
     )

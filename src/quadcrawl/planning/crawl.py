@@ -51,7 +51,7 @@ from quadcrawl.planning.body_motion import (
 from quadcrawl.planning.state_machine import CrawlStateMachine, Phase, Transition
 from quadcrawl.planning.stepping import StepPlan, blind_foothold, default_step, phase_durations
 from quadcrawl.planning.swing import StepReflexTrajectory, SwingTrajectory
-from quadcrawl.planning.zmp_shift import shifted_com_target
+from quadcrawl.planning.zmp_shift import ZmpShift
 from quadcrawl.reflexes.height_reflex import HeightReflex
 from quadcrawl.reflexes.slip import SlipDetector
 from quadcrawl.reflexes.step_reflex import StepReflex
@@ -85,7 +85,8 @@ class CrawlPlanner:
         mass_kg: float | None = None,
     ) -> None:
         self.p = params
-        self.mass_kg = mass_kg  # [kg] the robot's, for the ZMP shift (eqs. 38-40; None: no shift)
+        # the ZMP shift of the CoM target (eqs. 38-40); needs the robot's mass [kg] (None: no shift)
+        self.zmp = ZmpShift(mass_kg, params.zmp_shift_filter_s, params.zmp_shift_max_m) if mass_kg else None
         self._cos_touchdown_cone = math.cos(math.radians(params.touchdown.force_cone_deg))
         # (12,) [rad] lower and upper joint limits, leg order: a foot held back at the end of its leg's range is
         # no obstacle for the step reflex (None: unknown, never the case for a robot built from its URDF)
@@ -107,6 +108,8 @@ class CrawlPlanner:
         """Start standing still at the given CoM (3,) [m], yaw [rad] and feet (4, 3) [m] (world)."""
         self.touchdowns = 0
         self.zmp_offset = np.zeros(2)  # [m] the last ZMP shift of the CoM target (x, y; eq. 40)
+        if self.zmp is not None:
+            self.zmp.reset()
         self.reschedules = 0  # active phases rescheduled after a set-point change (Section IV-D)
         self.resteps = 0  # stance feet lost and placed again (restep_lost_feet)
         self.transitions: list[Transition] = []  # every transition so far (for logs and tests)
@@ -154,9 +157,8 @@ class CrawlPlanner:
         # legs inside their workspace when the CoM must stand vertically over the support triangle.
         height = self.height * float(self.plane.normal[2]) if self.p.height_follows_slope else self.height
         com_tg = com_target_on_slope(proj, self.plane, height)  # eq. (2)
-        if self.p.zmp_shift and self.mass_kg is not None:  # eqs. (38)-(40): the ZMP, not the CoM, lands on proj
-            z_zmp = self.plane.height_at(float(proj[0]), float(proj[1]))
-            shifted = shifted_com_target(com_tg, st.external_wrench, self.mass_kg, z_zmp, self.p.zmp_shift_max_m)
+        if self.p.zmp_shift and self.zmp is not None:  # eqs. (38)-(40): the ZMP, not the CoM, lands on proj
+            shifted = self.zmp.target(com_tg, self.plane.height_at(float(proj[0]), float(proj[1])))
             self.zmp_offset, com_tg = shifted[:2] - com_tg[:2], shifted  # the footholds refer to the ZMP (ours)
         yaw_tg = yaw_from_ipsilateral_feet(feet)  # Fig. 4 right
         rpy_now = matrix_to_rpy(st.R_WB)
@@ -320,6 +322,8 @@ class CrawlPlanner:
         dt = 0.0 if self.t_last is None else t - self.t_last
         self.yaw_des += cmd[2] * dt
         self.t_last = t
+        if self.zmp is not None:
+            self.zmp.update(dt, st.external_wrench)
         if cmd != self.last_cmd:
             if self.last_cmd is not None:
                 self._on_command_change(t, cmd)

@@ -16,7 +16,11 @@ motion's CoM target becomes x_tg + Delta (eq. 40): the *ZMP*, not the CoM's proj
 target in the support triangle, at the margin d from its diagonal. tau_ext is about the CoM.
 
 Ours: where the external force lifts the robot (f_ext_z >= m g) no ZMP exists and there is no shift; the shift
-is clamped to a largest length so that a wrong estimate cannot throw the CoM out of the support.
+is clamped to a largest length so that a wrong estimate cannot throw the CoM out of the support. The wrench it
+is computed from is the estimate low-passed with a time constant of about a body motion (:class:`ZmpShift`):
+the target is set once for the whole body motion, so a push of a few tenths of a second must not lean the trunk
+for the second after it has ended (measured: a 150 N sideways push of 0.3 s during a front swing left the CoM
+outside the support polygon once the push had stopped), while a pull that lasts is followed.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import math
 
 import numpy as np
 
-__all__ = ["GRAVITY", "shifted_com_target", "zmp_from_com", "zmp_shift"]
+__all__ = ["GRAVITY", "ZmpShift", "shifted_com_target", "zmp_from_com", "zmp_shift"]
 
 GRAVITY = 9.81  # [m/s^2]
 
@@ -63,3 +67,30 @@ def zmp_from_com(com: np.ndarray, wrench: np.ndarray, mass: float, zmp_z: float)
     c = np.asarray(com, dtype=float)
     d = zmp_shift(wrench, mass, float(c[2]) - zmp_z)
     return np.array([c[0] - d[0], c[1] - d[1], zmp_z])
+
+
+class ZmpShift:
+    """The ZMP shift of the crawl (eq. 40) from a low-passed estimate: :meth:`update` every trunk tick with the
+    estimate, :meth:`target` at a body motion's start. ``filter_s`` [s]: the low-pass's time constant (0: the
+    estimate itself); ``max_shift_m``: the clamp of :func:`shifted_com_target`."""
+
+    def __init__(self, mass: float, filter_s: float, max_shift_m: float) -> None:
+        self.mass, self.filter_s, self.max_shift_m = mass, filter_s, max_shift_m
+        self.reset()
+
+    def reset(self) -> None:
+        """No estimate seen yet."""
+        self.wrench: np.ndarray | None = None  # the low-passed estimate (6,)
+
+    def update(self, dt: float, wrench: np.ndarray | None) -> None:
+        """Follow the estimate ``wrench`` (6,) (None: none) over ``dt`` [s]; non-finite estimates are skipped."""
+        if wrench is None or not np.all(np.isfinite(wrench)):
+            return
+        if self.wrench is None or self.filter_s <= 0.0:
+            self.wrench = np.array(wrench, dtype=float)
+        else:
+            self.wrench += (1.0 - math.exp(-max(dt, 0.0) / self.filter_s)) * (np.asarray(wrench) - self.wrench)
+
+    def target(self, com_target: np.ndarray, zmp_z: float) -> np.ndarray:
+        """Eq. (40) with the low-passed wrench: the CoM target (3,) moved by its ZMP shift."""
+        return shifted_com_target(com_target, self.wrench, self.mass, zmp_z, self.max_shift_m)
