@@ -10,7 +10,8 @@ compensation" / "when the estimation is disabled"):
   ``wheelbarrow``). Plotted: the estimated wrench against the truth (Fig. 21), the trunk's pitch and the LH
   foot's GRF tracking, Z and X (Fig. 22). Measured: whether it reaches the top, and the LH GRF tracking
   error in stance (its 95th percentile and maximum, Z and X; the paper: always below 40 N in Z and 20 N in X
-  with the compensation); for scale, the same course without the cart (``no_cart``).
+  with the compensation); for scale, the same course without the cart (``no_cart``), and the compensation
+  without the ZMP shift (``compensation_only``).
 - ``pull`` (Figs. 23-24): HyQ crawls 3 m on flat ground while lifting a 15 kg load through a moving pulley
   (scenario ``pull``: 75 N backwards once the load is off the floor). Plotted: the estimated wrench against
   the truth (Fig. 24). Measured: success, the steady pull, its estimate, the moments (the paper: only f_x is
@@ -142,6 +143,8 @@ def run_wheelbarrow(out_dir: Path) -> ExperimentResult:
     png = Path(out_dir) / "wheelbarrow.png"
     _wheelbarrow_plot(runs, load_times, png)
     numbers = {case: _summary_numbers(m, s) for case, (m, s) in runs.items()}
+    # compensation (eq. 37) without the ZMP shift (eqs. 38-40): which of the two the result owes to
+    numbers["compensation_only"] = _summary_numbers(*_run("wheelbarrow", True, ("controller.zmp_shift=false",)))
     # the same course without the cart: how well the LH GRF is tracked on this ramp with no disturbance at all
     numbers["no_cart"] = _summary_numbers(*_run("wheelbarrow", True, ("disturbance=[]",)))
     numbers["scenario"] = {
@@ -152,6 +155,7 @@ def run_wheelbarrow(out_dir: Path) -> ExperimentResult:
     }
     on, off = numbers["on"], numbers["off"]
     lh, bare = on["lh_grf_tracking"], numbers["no_cart"]["lh_grf_tracking"]
+    comp = numbers["compensation_only"]
     passed = bool(on["success"])
     summary = (
         f"with compensation: {'reached' if on['success'] else 'did not reach'} x = {scenario.goal.x_m} m "
@@ -159,7 +163,8 @@ def run_wheelbarrow(out_dir: Path) -> ExperimentResult:
         f"X {lh['x_p95_n']} N (max {lh['z_max_n']} / {lh['x_max_n']} N); without: "
         f"{'reached' if off['success'] else 'failed'} ({off['time_to_goal_s']} s), LH p95 Z "
         f"{off['lh_grf_tracking']['z_p95_n']} N / X {off['lh_grf_tracking']['x_p95_n']} N; no cart: LH p95 Z "
-        f"{bare['z_p95_n']} N / X {bare['x_p95_n']} N."
+        f"{bare['z_p95_n']} N / X {bare['x_p95_n']} N; compensation without the ZMP shift: "
+        f"{'reached' if comp['success'] else 'failed'} ({comp['time_to_goal_s']} s)."
     )
     paper = {
         "figures": "Figs. 20-22",
