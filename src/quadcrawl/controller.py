@@ -189,9 +189,12 @@ class Controller:
     def _observe(self, s: Sensors, st: RobotState) -> np.ndarray:
         """The disturbance observer's estimate (6,) at this trunk tick (Section VIII): the measured centroidal
         momentum against gravity and the estimated GRFs, a swinging leg's (planner's last output) counted only
-        as far as its force says it touches (:func:`contact_weights`); held while a shin touches something or a
-        loaded leg's joint is at a limit (then its joint torques miss the load the shin or the stop takes)."""
+        as far as its force says it touches (:func:`contact_weights`); held while a reading is bad (replaced by
+        the sensor checks), a shin touches something or a loaded leg's joint is at a limit (then its joint
+        torques miss the load the shin or the stop takes)."""
         obs, p = self.observer, self.params.observer
+        if self.sensor_check.bad_signals:  # readings replaced by the checks: the momentum is not measured now
+            return obs.hold().copy()
         if st.shin_points is not None and not np.isnan(st.shin_points[:, 0]).all():
             return obs.hold().copy()  # a shin's load is not in the torque-based GRFs: hold the estimate
         if self.plan is None:
