@@ -131,12 +131,12 @@ def test_push_rejected_and_recovered(which, axis, request) -> None:
     np.testing.assert_allclose(s["dist_force"][during, axis], 100.0)
     outside = (t < 1.999) | (t > 2.303)
     assert np.all(s["dist_force"][outside] == 0.0)
-    # the trunk moves with the push (more than 1 mm, in the push's direction) ...
+    # the trunk moves with the push (more than 1 mm, in the push's direction) ... (with the observer's
+    # compensation, eq. 37, it moves 8.5 mm with the lateral push and swings back 11 mm after it as the
+    # estimate decays; without it 22 mm and 12 mm)
     window = (t >= 2.0) & (t <= 3.0)
-    dist = np.linalg.norm(dev[window], axis=1)
-    assert dist.max() > 1e-3
-    k = int(np.argmax(dist))
-    assert dev[window][k, axis] > 0.0
+    assert dev[window][:, axis].max() > 1e-3
+    assert np.linalg.norm(dev[window], axis=1).max() < 0.03
     # ... and returns within 1 cm of the reference after it
     assert np.linalg.norm(dev[t >= 5.0], axis=1).max() < 0.01
     assert np.max(np.abs(s["tau"])) <= TORQUE_LIMIT_NM
