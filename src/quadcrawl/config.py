@@ -30,6 +30,7 @@ __all__ = [
     "SteppingParams",
     "TerrainParams",
     "TouchdownParams",
+    "VisionParams",
     "canonical_key",
     "canonical_table",
 ]
@@ -253,6 +254,38 @@ class SlipParams(Schema, path="controller.slip"):
     foot_lost_m: float = param(0.06, unit="m", gt=0.0, doc="slide from the touchdown point that makes a foot lost")
 
 
+@dataclass(frozen=True)
+class VisionParams(Schema, path="controller.vision"):
+    """Vision-based stepping (Section IV-B), clearance optimisation (IV-C) and the stair mode (VII-B): what the
+    planner does with a height map. Defaults are ours (the paper gives no numbers)."""
+
+    normal_radius_m: float = param(
+        0.08, unit="m", gt=0.0, doc="radius of the map's plane fit that gives the terrain normal n_r (IV-B)"
+    )
+    clearance_samples: int = param(30, ge=2, doc="N, points of the map slice along the swing (eq. 16)")
+    clearance_margin_m: float = param(
+        0.05, unit="m", ge=0.0, doc="safety margin added to the largest perpendicular asperity (eq. 16)"
+    )
+    step_height_max_m: float = param(
+        0.22, unit="m", gt=0.0, doc="largest step height the clearance optimisation may ask for"
+    )
+    # stair mode (VII-B)
+    resequence_tol_m: float = param(
+        0.05, unit="m", gt=0.0, doc="feet of a pair more than this apart in height stand on different steps"
+    )
+    edge_margin_m: float = param(
+        0.08, unit="m", ge=0.0, doc="conservative stepping: level ground this far before and after a foothold"
+    )
+    edge_shift_max_m: float = param(
+        0.14, unit="m", ge=0.0, doc="conservative stepping: largest shift of a foothold along the swing plane"
+    )
+    flat_tol_m: float = param(0.025, unit="m", gt=0.0, doc="level: heights within this spread (treads, footholds)")
+    stair_min_rise_m: float = param(0.06, unit="m", gt=0.0, doc="stair detector: lowest riser")
+    stair_max_rise_m: float = param(0.25, unit="m", gt=0.0, doc="stair detector: highest riser")
+    stair_min_tread_m: float = param(0.2, unit="m", gt=0.0, doc="stair detector: shortest tread")
+    stair_max_tread_m: float = param(1.0, unit="m", gt=0.0, doc="stair detector: longest tread")
+
+
 # ----------------------------------------------------------------------------------------------------------
 # The controller
 # ----------------------------------------------------------------------------------------------------------
@@ -332,6 +365,14 @@ class ControllerParams(Schema, path="controller"):
     fault_timeout_s: float = param(
         0.02, unit="s", gt=0.0, doc="a sensor fault shorter than this is ridden through; a longer one: safe stop"
     )
+    # auto by default: a run with a full-vision map climbs stairs in stair mode without being told; a blind run
+    # (or a map the controller uses for eq. 14 only) never enters it; "on" needs a map (a blind scenario: error)
+    stair_mode: str = param(
+        "auto",
+        choices=("off", "on", "auto"),
+        doc="stair locomotion mode (VII-B) on top of vision stepping: auto = stairs detected from the map; "
+        "needs perception vision or auto",
+    )
     # -- the planner's parts --
     stepping: SteppingParams = param(HYQ_STEPPING, doc="heuristic stepping (eqs. 5-12)")
     terrain: TerrainParams = param(TerrainParams(), doc="terrain estimator (Section VI-C)")
@@ -339,6 +380,9 @@ class ControllerParams(Schema, path="controller"):
     step_reflex: StepReflexParams = param(StepReflexParams(), doc="step reflex (Section V-C)")
     height_reflex: HeightReflexParams = param(HeightReflexParams(), doc="height reflex (Section V-B)")
     slip: SlipParams = param(SlipParams(), doc="slip detection (Section V-A)")
+    vision: VisionParams = param(
+        VisionParams(), doc="vision stepping, clearance optimisation, stair mode (IV-B, IV-C, VII-B)"
+    )
 
     def __post_init__(self) -> None:
         super().__post_init__()

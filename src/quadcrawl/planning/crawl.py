@@ -32,6 +32,7 @@ from __future__ import annotations
 import logging
 import math
 from collections import deque
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -48,12 +49,18 @@ from quadcrawl.planning.body_motion import (
     support_triangle_target,
     yaw_from_ipsilateral_feet,
 )
+from quadcrawl.planning.clearance import optimise_clearance
+from quadcrawl.planning.stairs import conservative_foothold, detect_stairs, resequence_leg
 from quadcrawl.planning.state_machine import CrawlStateMachine, Phase, Transition
 from quadcrawl.planning.stepping import StepPlan, blind_foothold, default_step, phase_durations
 from quadcrawl.planning.swing import StepReflexTrajectory, SwingTrajectory
+from quadcrawl.planning.vision import project_terrain_normal, swing_frame, vision_foothold
 from quadcrawl.reflexes.height_reflex import HeightReflex
 from quadcrawl.reflexes.slip import SlipDetector
 from quadcrawl.reflexes.step_reflex import StepReflex
+
+if TYPE_CHECKING:
+    from quadcrawl.interface import MapView
 
 __all__ = ["CrawlPlanner"]
 
@@ -128,6 +135,15 @@ class CrawlPlanner:
         self.t_last: float | None = None
         self.step_plan = self._plan_steps((0.0, 0.0, 0.0))
         self.sm.reset(0.0, idle=True)
+        self.sm.sequence = tuple(self.p.sequence)  # resequencing (stair mode) changes it
+        # vision (Section IV-B/C, VII-B): the map of the last update, the stair mode's state, the counters
+        self._map: MapView | None = None
+        self.stairs_active = False
+        self.vision_counts = dict.fromkeys(
+            ("footholds", "fallbacks", "full", "conservative_shifts", "resequences", "stair_body_motions"), 0
+        )
+        # (t, leg, lift-off foot (3,), foothold (3,), step height [m], apex ratio, map used, stair mode) per swing
+        self.swing_log: list[tuple] = []
 
     def _plan_steps(self, cmd: tuple[float, float, float]) -> StepPlan:
         plan = default_step(np.array(cmd[:2]), cmd[2], self.sp)  # eq. (5)
@@ -144,6 +160,7 @@ class CrawlPlanner:
         # to the nominal height above the new terrain plane.
         self.height_reflex.end()
         self.plane = self.terrain.update(t, feet)
+        self._update_stair_mode(st)
         proj = support_triangle_target(feet[:, :2], self.sm.swing_leg, self.p.com_margin_m)  # Fig. 6
         # Robot height: constant on flat ground, scaled by the cosine of the terrain inclination on slopes (the
         # paper's suggestion, Section III): the CoM keeps its vertical distance from the plane, which keeps the
@@ -170,6 +187,28 @@ class CrawlPlanner:
         """One-shot at lift-off: the foothold by eqs. (10)-(13) and the swing trajectory; a step reflex missed in
         this leg's last swing starts it (V-C)."""
         leg = self.sm.swing_leg
+        lo = st.feet_pos[leg]
+        target = self._blind_target(st, leg)
+        R_WS = terrain_frame(self.plane.normal, st.R_WB[:, 0])  # swing frame = terrain frame (blind)
+        step_height, apex_ratio, used = self.step_height, self.sp.apex_ratio, False
+        if self._map is not None:
+            target, R_WS, step_height, apex_ratio, used = self._vision_step(st, lo, target, R_WS, step_height)
+        search = self.p.touchdown.search_speed_mps
+        self.liftoff_z[leg] = lo[2]
+        self._reflexes_in_swing = 0
+        if self.step_reflex.take_pending(leg):  # a missed reflex: this swing starts with it (r_x = 0, eq. 23)
+            T = max(self.sm.t_swing, self.p.step_reflex.min_time_s)  # eq. (22) at t = 0
+            self.swing = self._reflex_trajectory(lo, target, R_WS, 0.0, T, back_off=False)
+            self.step_reflex.started(leg, t)
+            self._reflexes_in_swing = 1
+        else:
+            self.swing = SwingTrajectory(lo, target, R_WS, self.sm.t_swing, step_height, apex_ratio, search)
+        self.swing_t0 = t
+        if self._map is not None:
+            self.swing_log.append((t, leg, lo.copy(), target, step_height, apex_ratio, used, self.stairs_active))
+
+    def _blind_target(self, st: RobotState, leg: int) -> np.ndarray:
+        """The heuristic foothold (3,) [m] (world) of ``leg`` lifting off now: eqs. (10)-(13)."""
         # The horizontal frame (footnote 9) is taken at the user's heading rather than the trunk's yaw: the
         # trunk's yaw swings by several degrees as the feet lines change from step to step (Fig. 4), and
         # footholds rotated with it would make the crawl drift (ours). Its origin is the CoM, and the hips are
@@ -187,20 +226,95 @@ class CrawlPlanner:
             return plane.rise_along(c * dx_h - s * dy_h, s * dx_h + c * dy_h)
 
         tg = blind_foothold(self.step_plan, self.p.foothold_step_fraction, self._hips_h[leg], foot_h, rise, self.sp)
-        target = np.array([com_x + c * tg[0] - s * tg[1], com_y + s * tg[0] + c * tg[1], tg[2]])
-        R_WS = terrain_frame(plane.normal, st.R_WB[:, 0])  # swing frame = terrain frame (blind)
-        search = self.p.touchdown.search_speed_mps
-        self.liftoff_z[leg] = lo[2]
-        self._reflexes_in_swing = 0
-        if self.step_reflex.take_pending(leg):  # a missed reflex: this swing starts with it (r_x = 0, eq. 23)
-            T = max(self.sm.t_swing, self.p.step_reflex.min_time_s)  # eq. (22) at t = 0
-            self.swing = self._reflex_trajectory(lo, target, R_WS, 0.0, T, back_off=False)
-            self.step_reflex.started(leg, t)
-            self._reflexes_in_swing = 1
+        return np.array([com_x + c * tg[0] - s * tg[1], com_y + s * tg[0] + c * tg[1], tg[2]])
+
+    # -- vision (Sections IV-B, IV-C, VII-B) ---------------------------------------------------------------
+    def _vision_step(
+        self, st: RobotState, lo: np.ndarray, target: np.ndarray, R_WS: np.ndarray, step_height: float
+    ) -> tuple[np.ndarray, np.ndarray, float, float, bool]:
+        """The heuristic foothold ``target`` corrected by the map (eq. 14; in stair mode first moved away from
+        the step edges, VII-B 2) and, with the full map, the swing frame of eq. (15) tilted to the map's normal
+        and the apex of eq. (16). Returns (foothold, R_WS, step height, apex ratio, map used); a foothold on an
+        unknown cell keeps the blind rule (foothold, terrain frame, blind step height)."""
+        mv = self._map
+        hm, vp, sp = mv.height_map, self.p.vision, self.sp
+        full = mv.use == "full"
+        if full and self.stairs_active:
+            target, shift = conservative_foothold(
+                lo, target, hm, edge_margin_m=vp.edge_margin_m, max_shift_m=vp.edge_shift_max_m, flat_m=vp.flat_tol_m
+            )
+            self.vision_counts["conservative_shifts"] += shift != 0.0
+        corrected, used = vision_foothold(target, hm)  # eq. (14)
+        if not used:
+            self.vision_counts["fallbacks"] += 1
+            return target, R_WS, step_height, sp.apex_ratio, False
+        self.vision_counts["footholds"] += 1
+        if not full:
+            return corrected, R_WS, step_height, sp.apex_ratio, True
+        self.vision_counts["full"] += 1
+        R = swing_frame(lo, corrected, st.R_WB)  # eq. (15)
+        if R is not None:
+            R_WS = project_terrain_normal(R, hm.normal(corrected[0], corrected[1], vp.normal_radius_m))
+        c = optimise_clearance(  # eq. (16)
+            lo,
+            corrected,
+            hm,
+            vp.clearance_samples,
+            vp.clearance_margin_m,
+            sp.step_height_m,
+            vp.step_height_max_m,
+            sp.apex_ratio,
+        )
+        if c.valid:
+            return corrected, R_WS, c.step_height_m, c.apex_ratio, True
+        return corrected, R_WS, step_height, sp.apex_ratio, True
+
+    def _update_stair_mode(self, st: RobotState) -> None:
+        """Stair mode (VII-B) at a body-motion start: on with a full map when ``stair_mode`` is "on"; with "auto"
+        when the detector sees a flight around the robot, and it stays on while any riser remains in view."""
+        mv, mode = self._map, self.p.stair_mode
+        if mv is None or mv.use != "full" or mode == "off":
+            self.stairs_active = False
+        elif mode == "on":
+            self.stairs_active = True
         else:
-            sp = self.sp
-            self.swing = SwingTrajectory(lo, target, R_WS, self.sm.t_swing, self.step_height, sp.apex_ratio, search)
-        self.swing_t0 = t
+            vp = self.p.vision
+            det = detect_stairs(
+                mv.height_map,
+                st.com[:2],
+                self.yaw_des,
+                flat_m=vp.flat_tol_m,
+                min_tread_m=vp.stair_min_tread_m,
+                max_tread_m=vp.stair_max_tread_m,
+                min_rise_m=vp.stair_min_rise_m,
+                max_rise_m=vp.stair_max_rise_m,
+            )
+            self.stairs_active = det.found or (self.stairs_active and det.any_riser)
+        self.vision_counts["stair_body_motions"] += self.stairs_active
+
+    def _resequence(self, st: RobotState, leg: int) -> None:
+        """Gait resequencing at the touchdown of ``leg`` (VII-B 1): the other foot of its pair swings next when
+        that brings both onto the same step (:func:`~quadcrawl.planning.stairs.resequence_leg`)."""
+        other = leg ^ 1
+        if self.sm.sequence[(self.sm.index + 1) % 4] == other:
+            return
+        vp = self.p.vision
+        hm = self._map.height_map
+        target = self._blind_target(st, other)
+        target, _ = conservative_foothold(
+            st.feet_pos[other],
+            target,
+            hm,
+            edge_margin_m=vp.edge_margin_m,
+            max_shift_m=vp.edge_shift_max_m,
+            flat_m=vp.flat_tol_m,
+        )
+        corrected, used = vision_foothold(target, hm)
+        z_next = float(corrected[2]) if used else math.nan
+        if resequence_leg(leg, st.feet_pos[:, 2], z_next, vp.resequence_tol_m) is not None:
+            self.sm.swap_next(other)
+            self.vision_counts["resequences"] += 1
+            log.debug("stair mode: leg %d swings next (its pair's other foot, leg %d, landed a step away)", other, leg)
 
     @property
     def step_height(self) -> float:
@@ -277,6 +391,8 @@ class CrawlPlanner:
             self.rises.append(max(float(st.feet_pos[leg, 2] - self.liftoff_z[leg]), 0.0))
         self.touchdowns += 1
         self.swing = None
+        if self.stairs_active and self._map is not None and self._map.use == "full":
+            self._resequence(st, leg)
 
     # -- rescheduling ---------------------------------------------------------------------------------------
     def _on_command_change(self, t: float, cmd: tuple[float, float, float]) -> None:
@@ -302,9 +418,12 @@ class CrawlPlanner:
                 self.reschedules += 1
 
     # -- main -----------------------------------------------------------------------------------------------
-    def update(self, t: float, st: RobotState, command: Command) -> PlannerOutput:
-        """References at time t [s] for the controller's estimate ``st`` and the user's ``command``."""
+    def update(self, t: float, st: RobotState, command: Command, map_view: MapView | None = None) -> PlannerOutput:
+        """References at time t [s] for the controller's estimate ``st`` and the user's ``command``; ``map_view``
+        the height map and how to use it (None: blind, Section IV-A; "z_only": eq. 14; "full": eqs. 14-16 and
+        the stair mode)."""
         self._swing_ref = None
+        self._map = map_view
         cmd = command.as_tuple()
         moving = not command.is_zero
         dt = 0.0 if self.t_last is None else t - self.t_last

@@ -113,6 +113,18 @@ class CrawlStateMachine:
         self.index = self.sequence.index(leg)
         return self._go(t, Phase.MOVE_BODY, leg)
 
+    def swap_next(self, leg: int) -> bool:
+        """Gait resequencing of the stair mode (Section VII-B 1): ``leg`` swings next, trading its place in the
+        sequence with the leg that was due (every leg still steps once per cycle; the new order holds for the
+        cycles after, until the next swap). Returns whether the sequence changed."""
+        seq = list(self.sequence)
+        i, j = (self.index + 1) % 4, seq.index(leg)
+        if i == j or j == self.index:
+            return False
+        seq[i], seq[j] = seq[j], seq[i]
+        self.sequence = tuple(seq)
+        return True
+
     def load_fraction(self, t: float) -> float:
         """Linear ramp (0 -> 1) of the current UNLOAD or LOAD phase; 1 in other phases."""
         if self.phase in (Phase.UNLOAD, Phase.LOAD) and self.t_load_unload > 0:

@@ -190,6 +190,16 @@ class Scenario(_Table, path=""):
             self.fail("name", "must not be empty")
         self._check_course()
         self._check_faults()
+        self._check_stair_mode()
+
+    def _check_stair_mode(self) -> None:
+        """The stair mode (Section VII-B) works on top of vision stepping: "on" in a blind run is an error
+        ("auto" does nothing there)."""
+        if self.perception.mode == "blind" and self.controller.get("stair_mode") == "on":
+            self.fail(
+                "controller.stair_mode",
+                "'on' needs a height map (perception.mode 'vision' or 'auto'), and perception.mode is 'blind'",
+            )
 
     def _check_faults(self) -> None:
         if self.sensors.foot_force_sensors:

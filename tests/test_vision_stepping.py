@@ -1,0 +1,380 @@
+"""Vision stepping (Section IV-B, eqs. 14-15), clearance optimisation (IV-C, eq. 16) and the stair mode (VII-B)
+as pure functions on synthetic height maps, against hand-worked cases; then the crawl planner driven on a
+synthetic stairs map (the world follows the references)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from quadcrawl.config import ControllerParams
+from quadcrawl.interface import Command
+from quadcrawl.planning.clearance import (
+    apex_time_ratio,
+    clearance_profile,
+    optimise_clearance,
+    quintic_share,
+    swing_profile_share,
+)
+from quadcrawl.planning.crawl import CrawlPlanner
+from quadcrawl.planning.stairs import conservative_foothold, detect_stairs, level_runs, resequence_leg
+from quadcrawl.planning.state_machine import CrawlStateMachine, Phase
+from quadcrawl.planning.vision import project_terrain_normal, swing_frame, vision_foothold
+from synthetic import synthetic_state
+from synthetic_map import GridMap, stairs_profile
+
+try:
+    from quadcrawl.interface import MapView
+except ImportError:  # before the perception branch: the same two fields
+
+    @dataclass(frozen=True)
+    class MapView:  # type: ignore[no-redef]
+        height_map: object
+        use: str
+
+
+LF, RF, LH, RH = range(4)
+
+
+def flat(z: float) -> GridMap:
+    return GridMap(lambda x, y: z + 0.0 * x)
+
+
+# -- eq. (14) --------------------------------------------------------------------------------------------------
+def test_eq14_takes_the_footholds_height_from_the_map_and_keeps_x_y() -> None:
+    tg, used = vision_foothold(np.array([0.5, 0.1, 0.02]), flat(0.14))
+    assert used and tg.tolist() == pytest.approx([0.5, 0.1, 0.14])
+
+
+def test_eq14_on_an_unknown_cell_or_off_the_map_keeps_the_blind_foothold() -> None:
+    holes = GridMap(lambda x, y: 0.14 + 0.0 * x, unknown=lambda x, y: (x > 0.4) & (x < 0.6))
+    blind = np.array([0.5, 0.1, 0.02])
+    for m, xy in ((holes, (0.5, 0.1)), (flat(0.14), (9.0, 0.0))):
+        tg, used = vision_foothold(np.array([*xy, 0.02]), m)
+        assert not used and tg.tolist() == pytest.approx([*xy, 0.02])
+    assert vision_foothold(blind, holes)[0] is not blind  # a copy, never the caller's array
+
+
+# -- eq. (15) --------------------------------------------------------------------------------------------------
+def _eq15_as_printed(foot, target, R_WB):
+    a_z = np.cross(target - foot, R_WB[:, 1])
+    z = a_z / np.linalg.norm(a_z)
+    y = np.cross(z, R_WB[:, 0])
+    y /= np.linalg.norm(y)
+    x = np.cross(y, z)
+    return np.column_stack([x, y, z])
+
+
+def test_eq15_a_step_up_gives_x_along_the_step_and_z_normal_to_it() -> None:
+    """Foot (0, 0, 0) to (0.3, 0, 0.14), base level: X = (0.3, 0, 0.14)/0.331, Z = (-0.14, 0, 0.3)/0.331."""
+    R = swing_frame(np.zeros(3), np.array([0.3, 0.0, 0.14]), np.eye(3))
+    L = math.hypot(0.3, 0.14)
+    assert R[:, 0] == pytest.approx([0.3 / L, 0.0, 0.14 / L])
+    assert R[:, 2] == pytest.approx([-0.14 / L, 0.0, 0.3 / L])
+    assert R[:, 1] == pytest.approx([0.0, 1.0, 0.0])
+    assert R.T @ R == pytest.approx(np.eye(3)) and np.linalg.det(R) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("yaw, pitch", [(0.0, 0.0), (0.7, 0.0), (-0.4, 0.25), (2.5, -0.2)])
+def test_eq15_equals_the_printed_formula_for_steps_in_the_bases_sagittal_plane(yaw, pitch) -> None:
+    cy, sy, cp, sp = math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch)
+    R_WB = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]]) @ np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    foot = np.array([0.2, -0.1, 0.05])
+    for step_b in ([0.3, 0.0, 0.14], [0.25, 0.0, -0.14], [0.3, 0.0, 0.0]):
+        target = foot + R_WB @ np.array(step_b)
+        assert swing_frame(foot, target, R_WB) == pytest.approx(_eq15_as_printed(foot, target, R_WB), abs=1e-12)
+
+
+def test_eq15_a_sideways_step_up_keeps_z_up_and_normal_to_the_step() -> None:
+    """The printed cross product tips over here ((0, 0.2, 0.1) x e_y = (-0.1, 0, 0): horizontal, backwards)."""
+    d = np.array([0.0, 0.2, 0.1])
+    R = swing_frame(np.zeros(3), d, np.eye(3))
+    assert R[:, 0] == pytest.approx(d / np.linalg.norm(d))
+    assert R[:, 2] == pytest.approx(np.array([0.0, -0.1, 0.2]) / math.hypot(0.1, 0.2))
+    assert swing_frame(np.zeros(3), np.zeros(3), np.eye(3)) is None
+
+
+def test_the_maps_normal_tilts_the_swing_frame_about_x_only() -> None:
+    """n_r = (0.2, -0.3, 1)/|.|: its X part is removed, Z = (0, -0.3, 1)/|.|, X unchanged (IV-B)."""
+    R0 = swing_frame(np.zeros(3), np.array([0.3, 0.0, 0.0]), np.eye(3))
+    n_r = np.array([0.2, -0.3, 1.0]) / np.linalg.norm([0.2, -0.3, 1.0])
+    R = project_terrain_normal(R0, n_r)
+    assert R[:, 0] == pytest.approx([1.0, 0.0, 0.0])
+    assert R[:, 2] == pytest.approx(np.array([0.0, -0.3, 1.0]) / math.hypot(0.3, 1.0))
+    assert R.T @ R == pytest.approx(np.eye(3))
+    assert project_terrain_normal(R0, np.full(3, np.nan)) is R0  # no normal from the map
+    assert project_terrain_normal(R0, np.array([0.0, 1.0, 0.1])) is R0  # a wall beside the foot: kept
+
+
+def test_the_normal_of_a_laterally_slanted_map_tilts_the_frame_sideways() -> None:
+    m = GridMap(lambda x, y: 0.2 * y)  # rises to the left: n = (0, -0.2, 1)/|.|
+    R0 = swing_frame(np.zeros(3), np.array([0.3, 0.0, 0.0]), np.eye(3))
+    R = project_terrain_normal(R0, m.normal(0.3, 0.0))
+    assert R[:, 2] == pytest.approx(np.array([0.0, -0.2, 1.0]) / math.hypot(0.2, 1.0), abs=1e-9)
+
+
+# -- eq. (16) --------------------------------------------------------------------------------------------------
+STEP_UP = GridMap(lambda x, y: np.where(x >= 0.12 - 1e-9, 0.14, 0.0))  # 4 cm cells centred on 0.04 i: edge 0.10
+
+
+def test_eq16_on_a_step_up_puts_the_apex_at_the_edge() -> None:
+    """Foot (0.01, 0, 0) to (0.41, 0, 0.14), N = 8: s_k at x = 0.01 + 0.05 k, z = 0.0175 k; the terrain is 0.14
+    from x = 0.10, so delta_2 = 0.14 - 0.035 = 0.105 is the largest, and perpendicular to the segment it is
+    0.105 * 0.4 / |(0.4, 0, 0.14)| = 0.09911 m."""
+    foot, tg = np.array([0.01, 0.0, 0.0]), np.array([0.41, 0.0, 0.14])
+    perp = clearance_profile(foot, tg, STEP_UP, 8)
+    cos = 0.4 / math.hypot(0.4, 0.14)
+    expected = [0.0] + [(0.14 - 0.0175 * k) * cos for k in range(2, 9)]
+    assert perp == pytest.approx(expected, abs=1e-12)
+    c = optimise_clearance(foot, tg, STEP_UP, 8, 0.05, 0.13, 0.22, 0.5)
+    assert c.valid and c.k_max == 2 and c.asperity_m == pytest.approx(0.105 * cos)
+    assert quintic_share(c.apex_ratio) == pytest.approx(2 / 8, abs=1e-9)  # the apex over the edge
+    assert c.step_height_m == pytest.approx(0.105 * cos + 0.05)  # eq. (16): the largest asperity binds
+
+
+def test_eq16_with_the_edge_late_in_the_swing_raises_the_apex_until_the_edge_is_cleared() -> None:
+    """The edge at 7/8 of the way (x = 0.36 of 0.01 -> 0.41): the apex ratio is clipped at 0.7 in time, where the
+    quintic has covered 84 % of the way; at the edge the profile is a share g < 1 of the apex, and the height is
+    delta_perp / g + margin (ours) rather than eq. (16)'s delta_perp + margin."""
+    late = GridMap(lambda x, y: np.where(x >= 0.36 - 1e-9, 0.14, 0.0))  # edge at 0.34 (cell boundary)
+    foot, tg = np.array([0.01, 0.0, 0.0]), np.array([0.41, 0.0, 0.14])
+    c = optimise_clearance(foot, tg, late, 8, 0.05, 0.02, 0.30, 0.5)
+    perp = clearance_profile(foot, tg, late, 8)
+    assert c.k_max == 7 and perp[6] == pytest.approx(0.0175 * 0.4 / math.hypot(0.4, 0.14))
+    g = swing_profile_share(apex_time_ratio(7 / 8, chi_min=0.0), c.apex_ratio)
+    assert c.apex_ratio == pytest.approx(0.7) and 0.5 < g < 1.0
+    assert c.step_height_m == pytest.approx(perp[6] / g + 0.05)
+
+
+def test_eq16_on_a_step_down_and_on_flat_ground() -> None:
+    down = GridMap(lambda x, y: np.where(x >= 0.12 - 1e-9, 0.0, 0.14))
+    foot, tg = np.array([0.01, 0.0, 0.14]), np.array([0.41, 0.0, 0.0])
+    c = optimise_clearance(foot, tg, down, 8, 0.05, 0.13, 0.22, 0.5)
+    assert c.k_max == 1 and c.asperity_m == pytest.approx(0.0175 * 0.4 / math.hypot(0.4, 0.14))  # the edge's nose
+    assert c.step_height_m == 0.13  # floored at the nominal step height
+    flat_c = optimise_clearance(np.zeros(3), np.array([0.3, 0.0, 0.0]), flat(0.0), 8, 0.05, 0.13, 0.22, 0.5)
+    assert (flat_c.k_max, flat_c.asperity_m, flat_c.step_height_m, flat_c.apex_ratio) == (0, 0.0, 0.13, 0.5)
+    high = GridMap(lambda x, y: np.where(x >= 0.12 - 1e-9, 0.40, 0.0))
+    assert optimise_clearance(foot * 0, tg * 0 + [0.41, 0, 0.4], high, 8, 0.05, 0.13, 0.22, 0.5).step_height_m == 0.22
+
+
+def test_eq16_with_an_unknown_slice_keeps_the_nominal_apex() -> None:
+    holes = GridMap(lambda x, y: 0.0 * x, unknown=lambda x, y: x > 0.0)
+    c = optimise_clearance(np.zeros(3), np.array([0.4, 0.0, 0.0]), holes, 8, 0.05, 0.13, 0.22, 0.5)
+    assert not c.valid and c.step_height_m == 0.13 and c.apex_ratio == 0.5
+
+
+def test_the_apex_time_ratio_inverts_the_quintic_and_is_clipped() -> None:
+    assert apex_time_ratio(0.5) == pytest.approx(0.5)
+    assert quintic_share(apex_time_ratio(0.7)) == pytest.approx(0.7)
+    assert apex_time_ratio(0.01) == 0.3 and apex_time_ratio(0.99) == pytest.approx(0.7)
+
+
+# -- stair mode (VII-B) ----------------------------------------------------------------------------------------
+def test_resequencing_moves_the_other_foot_of_the_pair_onto_the_same_step() -> None:
+    """LF has landed on the next step (0.14), RF stands below (0.0) and its next foothold is on LF's step."""
+    z = np.array([0.14, 0.0, 0.0, 0.0])
+    assert resequence_leg(LF, z, 0.14, 0.05) == RF
+    assert resequence_leg(LF, z, 0.28, 0.05) is None  # RF's foothold is on yet another step
+    assert resequence_leg(LF, z, math.nan, 0.05) is None  # unknown on the map
+    assert resequence_leg(LF, np.array([0.14, 0.13, 0.0, 0.0]), 0.14, 0.05) is None  # same step already
+    assert resequence_leg(RH, np.array([0.14, 0.14, 0.0, 0.14]), 0.13, 0.05) == LH  # the hind pair too
+    assert resequence_leg(LH, np.array([-0.14, -0.14, -0.14, 0.0]), -0.15, 0.05) == RH  # going down
+
+
+def test_the_state_machine_swaps_the_resequenced_leg_in() -> None:
+    """RH, RF, LH, LF: after RF's touchdown LH is due; resequenced, LF swings, then LH, then RH again."""
+    sm = CrawlStateMachine((RH, RF, LH, LF), 0.1, 0.1, 0.02)
+    sm.reset(0.0, idle=False)
+    t, order = 0.0, []
+    for _ in range(40):
+        t += 0.05
+        for tr in sm.update(t, touchdown=True):
+            if tr.to is Phase.SWING:
+                order.append(tr.leg)
+            if tr.to is Phase.LOAD and tr.leg == RF and len(order) == 2:
+                assert sm.swap_next(LF)
+                assert not sm.swap_next(LF)  # already next
+    assert order[:6] == [RH, RF, LF, LH, RH, RF]
+
+
+STAIRS = stairs_profile(0.5, 0.14, 0.48, 5)
+
+
+@pytest.mark.parametrize("rise, tread", [(0.14, 0.48), (0.12, 0.40), (0.16, 0.50), (0.12, 0.50), (0.16, 0.40)])
+@pytest.mark.parametrize("direction", [1, -1])
+def test_the_detector_sees_stairs_up_and_down(rise, tread, direction) -> None:
+    m = GridMap(stairs_profile(0.5, rise, tread, 5, direction))
+    assert detect_stairs(m, np.array([0.3, 0.0]), 0.0).found
+    assert detect_stairs(m, np.array([1.5, 0.0]), 0.0).found  # on the flight
+
+
+def test_the_detector_sees_stairs_along_any_heading() -> None:
+    yaw = 0.6
+    c, s = math.cos(yaw), math.sin(yaw)
+    m = GridMap(lambda x, y: STAIRS(c * x + s * y, 0.0 * x), x_range=(-1.0, 3.0), y_range=(-1.0, 3.0))
+    assert detect_stairs(m, np.array([0.2 * c, 0.2 * s]), yaw).found
+
+
+@pytest.mark.parametrize("angle_deg", [8.0, 15.0, 22.0, -15.0])
+def test_the_detector_sees_no_stairs_on_a_ramp(angle_deg) -> None:
+    t = math.tan(math.radians(angle_deg))
+    m = GridMap(lambda x, y: np.clip(x - 0.5, 0.0, 2.0) * t)
+    assert not detect_stairs(m, np.array([0.3, 0.0]), 0.0).found
+    assert not detect_stairs(m, np.array([1.3, 0.0]), 0.0).found
+
+
+def test_the_detector_sees_no_stairs_on_stones_or_a_single_step() -> None:
+    rng = np.random.default_rng(3)
+    stones = rng.uniform([0.3, -0.7, 0.04], [2.5, 0.7, 0.12], size=(60, 3))  # (x, y, diameter)
+
+    def rocky(x, y):
+        h = 0.0 * x
+        for sx, sy, d in stones:
+            h = np.where((x - sx) ** 2 + (y - sy) ** 2 <= (d / 2) ** 2, np.maximum(h, d), h)
+        return h
+
+    assert not detect_stairs(GridMap(rocky), np.array([0.5, 0.0]), 0.0).found
+    assert not detect_stairs(GridMap(rocky), np.array([1.5, 0.0]), 0.0).found
+    step = GridMap(lambda x, y: np.where(x > 0.8, 0.08, 0.0))
+    det = detect_stairs(step, np.array([0.5, 0.0]), 0.0)
+    assert not det.found and det.any_riser and len(det.risers) == 1
+
+
+def test_level_runs_cut_a_profile_at_its_risers() -> None:
+    h = np.r_[np.zeros(20), np.full(24, 0.14), np.full(24, 0.28)]
+    runs = level_runs(h, 0.02, 0.03, 0.03, 0.2)
+    assert [(r.start, r.stop) for r in runs] == [(0, 20), (20, 44), (44, 68)]
+    assert [r.height for r in runs] == pytest.approx([0.0, 0.14, 0.28])
+
+
+def test_conservative_stepping_moves_a_foothold_off_the_edge() -> None:
+    """Risers at x = 0.5, 0.98, ... (edges between cells, 0.48 m treads): a foothold 3 cm short of the first
+    riser moves back until the 8 cm either side of it is level; one in mid-tread stays."""
+    m = GridMap(STAIRS, resolution=0.01)
+    foot = np.array([0.2, 0.0, 0.0])
+    tg, shift = conservative_foothold(
+        foot, np.array([0.47, 0.0, 0.0]), m, edge_margin_m=0.08, max_shift_m=0.14, flat_m=0.025
+    )
+    assert shift < 0.0 and tg[0] <= 0.5 - 0.08 + 0.011 and tg[2] == 0.0
+    tg2, shift2 = conservative_foothold(
+        foot, np.array([0.53, 0.0, 0.14]), m, edge_margin_m=0.08, max_shift_m=0.14, flat_m=0.025
+    )
+    assert shift2 > 0.0 and tg2[0] >= 0.5 + 0.08 - 0.011 and tg2[2] == pytest.approx(0.14)
+    mid = np.array([0.74, 0.0, 0.14])
+    assert conservative_foothold(foot, mid, m, edge_margin_m=0.08, max_shift_m=0.14, flat_m=0.025)[1] == 0.0
+
+
+# -- the planner on a synthetic map ----------------------------------------------------------------------------
+HIPS = np.array([[0.37, 0.21, 0.0], [0.37, -0.21, 0.0], [-0.37, 0.21, 0.0], [-0.37, -0.21, 0.0]])
+FEET0 = np.array([[0.37, 0.33, 0.0], [0.37, -0.33, 0.0], [-0.37, 0.33, 0.0], [-0.37, -0.33, 0.0]])
+COM0 = np.array([0.0, 0.0, 0.52])
+DT = 1.0 / 250.0
+
+
+def crawl_on(height_map, use: str | None, until_t: float, params: ControllerParams | None = None):
+    """The planner in a world where the trunk and the swing foot follow their references exactly and a swing
+    foot touches down where it meets the map (or at its reference's end); returns the planner and every
+    swing's (leg, sampled reference (n, 3))."""
+    pl = CrawlPlanner(params or ControllerParams(), HIPS)
+    feet = FEET0.copy()
+    pl.reset(COM0, 0.0, feet)
+    com, vel, t = COM0.copy(), np.zeros((4, 3)), 0.0
+    view = None if use is None else MapView(height_map, use)
+    swings: list[tuple[int, list]] = []
+    while t < until_t:
+        grf = np.tile([0.0, 0.0, 200.0], (4, 1))
+        before = pl.swing
+        out = pl.update(t, synthetic_state(t, feet, vel, grf, com), Command(0.1), view)
+        if before is None and pl.swing is not None:
+            swings.append((pl.sm.swing_leg, []))
+        com = out.trunk.com_pos.copy()
+        vel[:] = 0.0
+        if pl.phase is Phase.SWING:
+            leg = pl.sm.swing_leg
+            feet[leg] = out.feet_pos[leg]
+            swings[-1][1].append(out.feet_pos[leg].copy())
+            vel[leg] = out.feet_vel[leg]
+        t += DT
+    return pl, swings
+
+
+def _edge_clearance(path, x_edge: float, z_edge: float) -> float:
+    """[m] the foot's height above a step's edge (x_edge, z_edge) where its path crosses x = x_edge."""
+    p = np.array(path)
+    k = int(np.argmax(p[:, 0] >= x_edge))
+    w = (x_edge - p[k - 1, 0]) / (p[k, 0] - p[k - 1, 0])
+    return float(p[k - 1, 2] + w * (p[k, 2] - p[k - 1, 2]) - z_edge)
+
+
+def test_blind_updates_are_the_same_with_no_map_view() -> None:
+    a = CrawlPlanner(ControllerParams(), HIPS)
+    b = CrawlPlanner(ControllerParams(), HIPS)
+    for p in (a, b):
+        p.reset(COM0, 0.0, FEET0)
+    grf = np.tile([0.0, 0.0, 200.0], (4, 1))
+    for k in range(400):
+        st = synthetic_state(k * DT, FEET0, np.zeros((4, 3)), grf, COM0)
+        oa, ob = a.update(k * DT, st, Command(0.1)), b.update(k * DT, st, Command(0.1), None)
+        assert np.array_equal(oa.feet_pos, ob.feet_pos) and np.array_equal(oa.trunk.com_pos, ob.trunk.com_pos)
+
+
+def test_full_vision_swings_clear_a_step_that_the_blind_swings_would_not_know() -> None:
+    """A 14 cm step at x = 0.6 m (cells centred on 0.04 i: its edge at 0.58): with the full map every swing over it
+    passes the edge with most of the margin (eq. 16); every foothold is on the map (eq. 14). The blind swings, on
+    the same footholds' plane, pass lower."""
+    m = GridMap(lambda x, y: np.where(x >= 0.6 - 1e-9, 0.14, 0.0))
+
+    def edge_clearances(use):
+        pl, swings = crawl_on(m, use, 12.0)
+        crossing = [(leg, path) for leg, path in swings if path and path[0][0] < 0.58 < path[-1][0]]
+        return pl, [_edge_clearance(path, 0.58, 0.14) for _, path in sorted(crossing, key=lambda c: c[0])]
+
+    pl, full = edge_clearances("full")
+    _, blind = edge_clearances(None)
+    assert len(full) == len(blind) == 4  # each leg once
+    assert min(full) > 0.6 * ControllerParams().vision.clearance_margin_m  # 0.045-0.117 m measured
+    assert all(f > b for f, b in zip(full, blind, strict=True))  # blind: -0.058 to -0.010 m (through the step)
+    for _t, _leg, _lo, tg, *_ in pl.swing_log:
+        assert tg[2] == pytest.approx(m.height(tg[0], tg[1]))
+    assert pl.vision_counts["full"] == len(pl.swing_log) and pl.vision_counts["fallbacks"] == 0
+
+
+def test_z_only_takes_the_footholds_from_the_map_with_the_terrain_frame() -> None:
+    m = GridMap(lambda x, y: np.where(x >= 0.6, 0.14, 0.0))
+    pl, _ = crawl_on(m, "z_only", 6.0)
+    assert pl.vision_counts["footholds"] > 0 and pl.vision_counts["full"] == 0
+    for *_, tg, _h, apex, used, stairs in pl.swing_log:
+        assert used and tg[2] == pytest.approx(m.height(tg[0], tg[1])) and apex == 0.5 and not stairs
+
+
+def test_an_unknown_map_falls_back_to_the_blind_rule() -> None:
+    m = GridMap(lambda x, y: 0.0 * x, unknown=lambda x, y: x > -10.0)  # every cell unknown
+    pl_v, sw_v = crawl_on(m, "full", 5.0)
+    pl_b, sw_b = crawl_on(m, None, 5.0)
+    assert pl_v.vision_counts["fallbacks"] == len(pl_v.swing_log) > 0
+    assert [leg for leg, _ in sw_v] == [leg for leg, _ in sw_b]
+    assert np.array_equal(np.array(sw_v[-1][1]), np.array(sw_b[-1][1]))
+
+
+def test_stair_mode_auto_turns_on_before_a_flight_and_off_on_flat_ground() -> None:
+    m = GridMap(STAIRS, x_range=(-1.0, 4.0))
+    pl, _ = crawl_on(m, "full", 3.0)
+    assert pl.stairs_active and pl.vision_counts["stair_body_motions"] > 0
+    pl_flat, _ = crawl_on(flat(0.0), "full", 3.0)
+    assert not pl_flat.stairs_active
+    off = ControllerParams.from_table({"stair_mode": "off"})
+    assert not crawl_on(m, "full", 3.0, off)[0].stairs_active
+    assert not crawl_on(m, "z_only", 3.0)[0].stairs_active  # the stair mode needs the full map
+
+
+def test_stair_mode_on_in_a_blind_scenario_is_an_error_naming_the_field(capsys) -> None:
+    from quadcrawl.cli import main
+
+    assert main(["run", "flat", "--set", "controller.stair_mode=on", "--duration", "1"]) == 2
+    assert "controller.stair_mode: 'on' needs a height map" in capsys.readouterr().err
+    assert main(["run", "flat", "--set", "controller.stair_mode=sometimes", "--duration", "1"]) == 2
+    assert "controller.stair_mode" in capsys.readouterr().err
