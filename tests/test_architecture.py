@@ -15,9 +15,10 @@ LAYERS = [
     {"schema"},
     {"mathx"},
     {"config"},
+    {"perception"},  # below the interface: Sensors carries a HeightMap
     {"interface"},
     {"robot"},
-    {"estimation", "perception"},
+    {"estimation"},
     {"reflexes"},
     {"planning"},
     {"control"},

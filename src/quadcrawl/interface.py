@@ -24,9 +24,13 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from quadcrawl.perception.heightmap import HeightMap
+
 __all__ = [
+    "MAP_USES",
     "Command",
     "JointReadings",
+    "MapView",
     "Planner",
     "PlannerOutput",
     "PlannerStatus",
@@ -56,6 +60,8 @@ class Sensors:
             force sensors; None otherwise.
         shin_contact_in_world: (4, 3) contact point [m] on each shin (NaN rows: no contact), world frame, when
             the robot has shin contact sensors; None otherwise.
+        height_map: the latest height map the perception system delivered (already degraded and delayed: its
+            ``t`` is the scan's time), or None (no perception, or nothing delivered yet).
     """
 
     t: float
@@ -70,6 +76,7 @@ class Sensors:
     base_angvel_in_base: np.ndarray
     foot_force_in_world: np.ndarray | None = None
     shin_contact_in_world: np.ndarray | None = None
+    height_map: HeightMap | None = None
 
 
 @dataclass(frozen=True)
@@ -207,6 +214,23 @@ class PlannerStatus:
     reflexes: dict[str, int] = field(default_factory=dict)
 
 
+MAP_USES = ("z_only", "full")
+
+
+@dataclass(frozen=True)
+class MapView:
+    """The height map as the planner may use it this tick; the controller decides (perception.mode and, in
+    ``auto``, the measured map quality). ``use``: "z_only" = the footholds' z from the map only (eq. 14);
+    "full" = eqs. (14)-(16) and the stair mode. No MapView (None) = blind stepping (IV-A)."""
+
+    height_map: HeightMap
+    use: str
+
+    def __post_init__(self) -> None:
+        if self.use not in MAP_USES:
+            raise ValueError(f"MapView.use: {self.use!r} must be one of {MAP_USES}")
+
+
 @runtime_checkable
 class Planner(Protocol):
     """What the controller needs of a planner: start from the estimated state, then references every trunk
@@ -215,8 +239,8 @@ class Planner(Protocol):
     def reset(self, com_pos: np.ndarray, yaw: float, feet_pos: np.ndarray) -> None:
         """Start standing at the CoM (3,) [m], yaw [rad] and feet (4, 3) [m] (world)."""
 
-    def update(self, t: float, state: RobotState, command: Command) -> PlannerOutput:
-        """References at time t [s]."""
+    def update(self, t: float, state: RobotState, command: Command, map_view: MapView | None = None) -> PlannerOutput:
+        """References at time t [s]; ``map_view`` None: blind (IV-A)."""
 
     @property
     def status(self) -> PlannerStatus:

@@ -38,7 +38,7 @@ import numpy as np
 from quadcrawl.config import ControllerParams
 from quadcrawl.estimation.terrain import TerrainEstimator
 from quadcrawl.estimation.terrain_plane import PlaneFit, terrain_frame, terrain_roll_pitch
-from quadcrawl.interface import Command, PlannerOutput, PlannerStatus, RobotState, TrunkReference
+from quadcrawl.interface import Command, MapView, PlannerOutput, PlannerStatus, RobotState, TrunkReference
 from quadcrawl.mathx.rotations import matrix_to_rpy
 from quadcrawl.planning.body_motion import (
     BodyMotion,
@@ -302,7 +302,7 @@ class CrawlPlanner:
                 self.reschedules += 1
 
     # -- main -----------------------------------------------------------------------------------------------
-    def update(self, t: float, st: RobotState, command: Command) -> PlannerOutput:
+    def update(self, t: float, st: RobotState, command: Command, map_view: MapView | None = None) -> PlannerOutput:
         """References at time t [s] for the controller's estimate ``st`` and the user's ``command``."""
         self._swing_ref = None
         cmd = command.as_tuple()

@@ -30,7 +30,7 @@ from dataclasses import replace
 import numpy as np
 
 from quadcrawl.config import ControllerParams
-from quadcrawl.interface import Command, Planner, PlannerOutput, PlannerStatus, RobotState, TrunkReference
+from quadcrawl.interface import Command, MapView, Planner, PlannerOutput, PlannerStatus, RobotState, TrunkReference
 from quadcrawl.mathx.quintic import Quintic
 from quadcrawl.mathx.rotations import rpy_to_matrix_zyx
 
@@ -121,7 +121,7 @@ class SafeStopPlanner:
             PlannerOutput(trunk, feet, np.zeros((4, 3)), np.ones(4, bool), np.ones(4), np.tile([0.0, 0.0, 1.0], (4, 1)))
         )
 
-    def update(self, t: float, state: RobotState, command: Command) -> PlannerOutput:
+    def update(self, t: float, state: RobotState, command: Command, map_view: MapView | None = None) -> PlannerOutput:
         """References at time t [s]; the command is ignored (stopped)."""
         ts = t - self.t0
         c, cd, cdd = self.com.eval(ts)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadcrawl.interface import Command, PlannerOutput, PlannerStatus, RobotState, TrunkReference
+from quadcrawl.interface import Command, MapView, PlannerOutput, PlannerStatus, RobotState, TrunkReference
 from quadcrawl.mathx.rotations import rpy_to_matrix_zyx
 
 __all__ = ["StandPlanner"]
@@ -35,7 +35,7 @@ class StandPlanner:
             normals=np.tile([0.0, 0.0, 1.0], (4, 1)),
         )
 
-    def update(self, t: float, state: RobotState, command: Command) -> PlannerOutput:
+    def update(self, t: float, state: RobotState, command: Command, map_view: MapView | None = None) -> PlannerOutput:
         """The (constant) references at time t [s]; the command is ignored (this planner stands)."""
         if self._out is None:
             raise RuntimeError("StandPlanner.update called before reset")
