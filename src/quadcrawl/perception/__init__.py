@@ -4,6 +4,7 @@ Pure numpy: this package never imports the simulator (sim/) nor the interface; t
 :class:`HeightMap` and the controller hands it to the planner.
 """
 
+from quadcrawl.perception.degradation import DegradationParams, MapDegradation, MapDelay
 from quadcrawl.perception.heightmap import HeightMap, grid_origin
 
-__all__ = ["HeightMap", "grid_origin"]
+__all__ = ["DegradationParams", "HeightMap", "MapDegradation", "MapDelay", "grid_origin"]
