@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadcrawl.interface import JointReadings, Sensors
+from quadcrawl.perception.heightmap import HeightMap
 from quadcrawl.sim.bridge import TruthState
 
 __all__ = ["SensorModel"]
@@ -63,8 +64,11 @@ class SensorModel:
     def _g(self, std: float, shape) -> np.ndarray | float:
         return self.rng.normal(0.0, std, shape) if std > 0 else 0.0
 
-    def measure(self, truth: TruthState, shin_contacts: np.ndarray | None = None) -> Sensors:
-        """The readings for one tick (``shin_contacts`` (4, 3) from the shin bumpers, when the robot has them)."""
+    def measure(
+        self, truth: TruthState, shin_contacts: np.ndarray | None = None, height_map: HeightMap | None = None
+    ) -> Sensors:
+        """The readings for one tick (``shin_contacts`` (4, 3) from the shin bumpers, when the robot has them;
+        ``height_map`` the perception system's map, passed through)."""
         n = self.noise
         quat = truth.base_quat_xyzw
         if n.base_ori_noise_std_rad > 0:
@@ -84,6 +88,7 @@ class SensorModel:
                 base_angvel_in_base=gyro,
                 foot_force_in_world=truth.foot_force_in_world if n.foot_force_sensors else None,
                 shin_contact_in_world=shin_contacts,
+                height_map=height_map,
             )
         gyro = truth.base_angvel_in_base + self._gyro_bias + self._g(n.gyro_noise_std_radps, 3)
         return Sensors(
@@ -99,6 +104,7 @@ class SensorModel:
             base_angvel_in_base=gyro,
             foot_force_in_world=truth.foot_force_in_world if n.foot_force_sensors else None,
             shin_contact_in_world=shin_contacts,
+            height_map=height_map,
         )
 
     def measure_joints(self, t: float, joint_pos: np.ndarray, joint_vel: np.ndarray) -> JointReadings:

@@ -45,6 +45,8 @@ from quadcrawl.sim.scenario import (
 
 __all__ = [
     "COURSE_WIDTH_M",
+    "MOVABLE_TERRAIN_GEOM_GROUP",
+    "TERRAIN_GEOM_GROUP",
     "GroundProfile",
     "TerrainInfo",
     "build_terrain",
@@ -75,6 +77,14 @@ _RGBA_STAIRS = (0.62, 0.60, 0.55, 1.0)
 _RGBA_STONE = (0.48, 0.42, 0.36, 1.0)
 _RGBA_BRICK = (0.66, 0.30, 0.22, 1.0)
 _RGBA_BOX = (0.70, 0.55, 0.35, 1.0)
+
+
+# MuJoCo geom groups of the terrain: what the height map's ray casts see (sim/perception_sim.py). Fixed terrain
+# (ground, course, ramps, stairs, boxes, fixed stones and bricks) in one group, movable stones and bricks in
+# another (the scanner caches the fixed terrain's heights and casts again only at the movable geoms); the robot
+# and any body attached to it stay in group 0. Both are drawn by default (mjvOption shows groups 0-2).
+TERRAIN_GEOM_GROUP = 2
+MOVABLE_TERRAIN_GEOM_GROUP = 1
 
 
 @dataclass(frozen=True)
@@ -182,6 +192,7 @@ class _Builder:
 
     @staticmethod
     def style(geom: mujoco.MjsGeom, friction: float | None, rgba: Sequence[float]) -> None:
+        geom.group = TERRAIN_GEOM_GROUP
         mu = DEFAULT_FRICTION if friction is None else friction
         geom.friction = [mu, _TORSIONAL_FRICTION, _ROLLING_FRICTION]
         geom.contype = 1
@@ -353,6 +364,8 @@ def _add_stones(
         else:
             geom = b.world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0.0, 0.0], pos=pos)
         b.style(geom, stones.friction, _RGBA_STONE)
+        if stones.movable:
+            geom.group = MOVABLE_TERRAIN_GEOM_GROUP
         if stones.movable:  # torsional and rolling friction in its contacts (MuJoCo's condim 6)
             geom.condim = 6
             geom.friction[2] = STONE_ROLLING_FRICTION
@@ -380,6 +393,8 @@ def _add_bricks(
         else:
             geom = b.world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=half, pos=pos, quat=quat)
         b.style(geom, bricks.friction, _RGBA_BRICK)
+        if bricks.movable:
+            geom.group = MOVABLE_TERRAIN_GEOM_GROUP
 
 
 def build_terrain(spec: mujoco.MjSpec, scenario: Scenario, rng: np.random.Generator) -> TerrainInfo:

@@ -20,6 +20,7 @@ from quadcrawl.robot.mjcf import add_robot
 from quadcrawl.robot.model import LegKinematics, RobotModel
 from quadcrawl.sim.bridge import MjRobotIO, TruthState
 from quadcrawl.sim.disturbances import Disturbances
+from quadcrawl.sim.perception_sim import PerceptionSim
 from quadcrawl.sim.scenario import Scenario
 from quadcrawl.sim.sensors import SensorModel
 from quadcrawl.sim.terrain import build_terrain
@@ -50,8 +51,9 @@ class World:
         self.scenario = scenario
         desc = load_description(scenario.robot)
         self.robot = robot or RobotModel(desc)
-        seeds = np.random.SeedSequence(scenario.seed).spawn(3)
-        rng_terrain, rng_dist, rng_sensors = (np.random.default_rng(s) for s in seeds)
+        # spawned children are numbered: the first three are those of the worlds before the height map existed
+        seeds = np.random.SeedSequence(scenario.seed).spawn(4)
+        rng_terrain, rng_dist, rng_sensors = (np.random.default_rng(s) for s in seeds[:3])
 
         spec = mujoco.MjSpec()
         spec.modelname = f"quadcrawl-{scenario.name}"
@@ -87,6 +89,10 @@ class World:
         self.sensor_model = SensorModel(scenario.sensors, rng_sensors)
         self._foot_force_sensors = bool(scenario.sensors.foot_force_sensors)  # read once: sensors() runs at 250 Hz
         self._shin_contact_sensors = bool(scenario.sensors.shin_contact_sensors)
+        # the height map (vision and auto runs only): scanned, degraded and delayed, read with the sensors
+        self.perception: PerceptionSim | None = None
+        if scenario.perception.mode != "blind":
+            self.perception = PerceptionSim(self.model, scenario.perception, seeds[3])
         self._place_robot(np.asarray(posture, dtype=float))
 
     # -- construction -------------------------------------------------------------------------------------
@@ -137,10 +143,15 @@ class World:
         return self.io.truth(self.data, foot_forces=foot_forces)
 
     def sensors(self) -> Sensors:
-        """What the robot's sensors read now."""
+        """What the robot's sensors read now (with the height map the perception system delivers now, when the
+        scenario has one)."""
         io, data = self.io, self.data
         shins = io.shin_contacts(data) if self._shin_contact_sensors else None
-        return self.sensor_model.measure(io.truth(data, foot_forces=self._foot_force_sensors), shins)
+        height_map = None
+        if self.perception is not None:
+            i = io.free_qpos
+            height_map = self.perception.update(data, float(data.time), data.qpos[i : i + 2], io.foot_forces(data))
+        return self.sensor_model.measure(io.truth(data, foot_forces=self._foot_force_sensors), shins, height_map)
 
     def joint_readings(self) -> JointReadings:
         """What the joint encoders read now (the joint impedance's input between trunk ticks)."""

@@ -248,7 +248,7 @@ Disturbance = Wrench | RandomSteps | Push | Cart | Pulley
 # Sensor faults
 # --------------------------------------------------------------------------------------------------------
 # The readings a fault may hit: the controller's own signal names (quadcrawl.estimation.sensor_check) and the
-# height map, which the schema knows but no run has yet.
+# height map (nan: every cell NaN; freeze: the last map repeats, its scan time with it).
 FAULT_SIGNALS = (*READING_SIGNALS, "height_map")
 
 
@@ -256,17 +256,9 @@ FAULT_SIGNALS = (*READING_SIGNALS, "height_map")
 class _Fault(_Element):
     """A sensor fault: one signal's readings are wrong for t in [t, t + duration_s)."""
 
-    signal: str = param(choices=FAULT_SIGNALS, doc="which readings (height_map: refused, there is no map yet)")
+    signal: str = param(choices=FAULT_SIGNALS, doc="which readings (height_map: needs perception vision or auto)")
     t: float = param(unit="s", ge=0.0, doc="when it starts")
     duration_s: float = param(unit="s", gt=0.0, doc="how long it lasts")
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.signal == "height_map":
-            self.fail(
-                "signal",
-                "'height_map' cannot fail yet: the height map does not exist (it comes with the perception layers)",
-            )
 
 
 @dataclass(frozen=True)

@@ -105,19 +105,54 @@ class CommandSchedule(_Table, path="command"):
 
 @dataclass(frozen=True)
 class Perception(_Table, path="perception"):
-    """Which terrain knowledge the controller has, and how the height map degrades."""
+    """Which terrain knowledge the controller has, the height map's grid and how the map degrades.
+
+    The map is a 2.5D grid of ``resolution_m`` cells, ``size_m`` x ``size_m`` around the robot, scanned from
+    the world ``rate_hz`` times a second (sim/perception_sim.py); the degradation keys act on it in that order:
+    white noise per cell, vertical and horizontal registration drift (a random walk of one step per touchdown),
+    a constant offset, dropped cells, a latency. In a blind run they have no effect (metrics ``warnings`` says so).
+    """
 
     mode: str = param(
         "blind",
         choices=PERCEPTION_MODES,
-        doc="blind: haptic only; vision: height map; auto (vision and auto: a run refuses them for now)",
+        doc="blind: haptic only (IV-A); vision: the full map (IV-B, IV-C); auto: the map's use chosen from its measured quality",
     )
+    resolution_m: float = param(0.04, unit="m", gt=0.0, le=0.5, doc="height map cell size (must divide size_m)")
+    size_m: float = param(3.0, unit="m", gt=0.0, le=10.0, doc="side of the square height map around the robot")
+    rate_hz: float = param(10.0, unit="Hz", gt=0.0, le=250.0, doc="map scans per second (at most the trunk rate)")
     # the degradation of the height map: no effect in a blind run
-    noise_std_m: float = param(0.0, unit="m", ge=0.0, doc="white noise on map heights")
-    drift_m_per_step: float = param(0.0, unit="m", doc="map drift per step")
-    offset_m: float = param(0.0, unit="m", doc="constant map offset")
-    dropout: float = param(0.0, ge=0.0, le=1.0, doc="fraction of cells lost")
-    latency_s: float = param(0.0, unit="s", ge=0.0, doc="delay of the map")
+    noise_std_m: float = param(0.0, unit="m", ge=0.0, doc="white noise on map heights, per cell and scan")
+    drift_m_per_step: float = param(
+        0.0, unit="m", ge=0.0, doc="vertical map drift: +- this much (random sign) at every touchdown"
+    )
+    xy_drift_m_per_step: float = param(
+        0.0, unit="m", ge=0.0, doc="horizontal map drift: this much in a random direction at every touchdown"
+    )
+    offset_m: float = param(0.0, unit="m", doc="constant vertical map error")
+    dropout: float = param(0.0, ge=0.0, lt=1.0, doc="fraction of cells lost (NaN), per cell and scan")
+    latency_s: float = param(0.0, unit="s", ge=0.0, le=5.0, doc="the planner sees the map of this long ago")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        cells = self.size_m / self.resolution_m
+        if abs(cells - round(cells)) > 1e-6 * max(cells, 1.0):
+            self.fail(
+                "resolution_m",
+                f"{format_number(self.resolution_m)} m does not divide size_m = {format_number(self.size_m)} m "
+                f"into whole cells ({cells:.3f})",
+            )
+        if round(cells) < 3 or round(cells) > 500:
+            self.fail(
+                "resolution_m",
+                f"size_m / resolution_m = {round(cells)} cells per side; must be 3 to 500",
+            )
+
+    @property
+    def degradation_keys_set(self) -> tuple[str, ...]:
+        """The degradation keys that differ from their no-effect defaults."""
+        names = ("noise_std_m", "drift_m_per_step", "xy_drift_m_per_step", "offset_m", "dropout", "latency_s")
+        return tuple(n for n in names if getattr(self, n) != 0.0)
 
 
 @dataclass(frozen=True)
@@ -192,10 +227,13 @@ class Scenario(_Table, path=""):
         self._check_faults()
 
     def _check_faults(self) -> None:
-        if self.sensors.foot_force_sensors:
-            return
         for i, fault in enumerate(self.faults):
-            if fault.signal == "foot_forces":
+            if fault.signal == "height_map" and self.perception.mode == "blind":
+                self.fail(
+                    f"faults[{i}].signal",
+                    "'height_map' needs a height map to fail, and perception.mode is 'blind' (use vision or auto)",
+                )
+            if fault.signal == "foot_forces" and not self.sensors.foot_force_sensors:
                 self.fail(
                     f"faults[{i}].signal",
                     "'foot_forces' needs foot force sensors to fail, and sensors.foot_force_sensors is false",
