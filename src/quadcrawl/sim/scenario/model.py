@@ -116,7 +116,7 @@ class Perception(_Table, path="perception"):
     mode: str = param(
         "blind",
         choices=PERCEPTION_MODES,
-        doc="blind: haptic only (IV-A); vision: the full map (IV-B, IV-C); auto: the map's use chosen from its measured quality",
+        doc="blind: haptic only (IV-A); vision: the full map (IV-B, IV-C); auto: its use set by its measured quality",
     )
     resolution_m: float = param(0.04, unit="m", gt=0.0, le=0.5, doc="height map cell size (must divide size_m)")
     size_m: float = param(3.0, unit="m", gt=0.0, le=10.0, doc="side of the square height map around the robot")
