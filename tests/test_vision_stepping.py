@@ -5,13 +5,12 @@ synthetic stairs map (the world follows the references)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
 from quadcrawl.config import ControllerParams
-from quadcrawl.interface import Command
+from quadcrawl.interface import Command, MapView
 from quadcrawl.planning.clearance import (
     apex_time_ratio,
     clearance_profile,
@@ -25,16 +24,6 @@ from quadcrawl.planning.state_machine import CrawlStateMachine, Phase
 from quadcrawl.planning.vision import project_terrain_normal, swing_frame, vision_foothold
 from synthetic import synthetic_state
 from synthetic_map import GridMap, stairs_profile
-
-try:
-    from quadcrawl.interface import MapView
-except ImportError:  # before the perception branch: the same two fields
-
-    @dataclass(frozen=True)
-    class MapView:  # type: ignore[no-redef]
-        height_map: object
-        use: str
-
 
 LF, RF, LH, RH = range(4)
 

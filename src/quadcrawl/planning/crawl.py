@@ -32,14 +32,13 @@ from __future__ import annotations
 import logging
 import math
 from collections import deque
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from quadcrawl.config import ControllerParams
 from quadcrawl.estimation.terrain import TerrainEstimator
 from quadcrawl.estimation.terrain_plane import PlaneFit, terrain_frame, terrain_roll_pitch
-from quadcrawl.interface import Command, PlannerOutput, PlannerStatus, RobotState, TrunkReference
+from quadcrawl.interface import Command, MapView, PlannerOutput, PlannerStatus, RobotState, TrunkReference
 from quadcrawl.mathx.rotations import matrix_to_rpy
 from quadcrawl.planning.body_motion import (
     BodyMotion,
@@ -58,9 +57,6 @@ from quadcrawl.planning.vision import project_terrain_normal, swing_frame, visio
 from quadcrawl.reflexes.height_reflex import HeightReflex
 from quadcrawl.reflexes.slip import SlipDetector
 from quadcrawl.reflexes.step_reflex import StepReflex
-
-if TYPE_CHECKING:
-    from quadcrawl.interface import MapView
 
 __all__ = ["CrawlPlanner"]
 
