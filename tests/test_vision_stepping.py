@@ -36,6 +36,8 @@ def flat(z: float) -> GridMap:
 def test_eq14_takes_the_footholds_height_from_the_map_and_keeps_x_y() -> None:
     tg, used = vision_foothold(np.array([0.5, 0.1, 0.02]), flat(0.14))
     assert used and tg.tolist() == pytest.approx([0.5, 0.1, 0.14])
+    tg, _ = vision_foothold(np.array([0.5, 0.1, 0.02]), flat(0.14), foot_radius=0.02)  # the foot's centre
+    assert tg.tolist() == pytest.approx([0.5, 0.1, 0.16])
 
 
 def test_eq14_on_an_unknown_cell_or_off_the_map_keeps_the_blind_foothold() -> None:

@@ -229,5 +229,7 @@ def build_controller(params: ControllerParams | None = None, robot: RobotModel |
 
     params = params or ControllerParams()
     robot = robot or RobotModel()
-    planner = CrawlPlanner(params, robot.hips_in_base, joint_limits=(robot.joint_lower, robot.joint_upper))
+    planner = CrawlPlanner(
+        params, robot.hips_in_base, joint_limits=(robot.joint_lower, robot.joint_upper), foot_radius=robot.foot_radius
+    )
     return Controller(robot, params, planner=planner)

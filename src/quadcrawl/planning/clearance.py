@@ -97,11 +97,12 @@ def optimise_clearance(
     step_height_max_m: float,
     apex_ratio_default: float,
     min_known: float = 0.5,
+    min_asperity_m: float = 0.01,
 ) -> Clearance:
     """Step 5 of eq. (16) and the swing's apex: the step height max_k delta_k_perp + ``margin_m``, within
     [``step_height_min_m``, ``step_height_max_m``], and the apex at k_max / N of the way (``apex_ratio_default``
-    where nothing rises above the segment). Fewer than ``min_known`` of the N cells known: not ``valid``,
-    the nominal height and apex."""
+    where nothing rises more than ``min_asperity_m`` above the segment: a map's own roughness, a scan's noise,
+    moves no apex). Fewer than ``min_known`` of the N cells known: not ``valid``, the nominal height and apex."""
     delta = clearance_profile(foot, target, height_map, n)
     known = np.isfinite(delta)
     if known.sum() < min_known * n:
@@ -109,8 +110,8 @@ def optimise_clearance(
     filled = np.where(known, delta, 0.0)
     i = int(np.argmax(filled))
     asperity = float(filled[i])
-    if asperity <= 0.0:
-        return Clearance(0.0, 0, step_height_min_m, apex_ratio_default, True)
+    if asperity <= min_asperity_m:
+        return Clearance(asperity, 0, step_height_min_m, apex_ratio_default, True)
     k_max = i + 1
     chi = apex_time_ratio(k_max / n)
     # Eq. (16)'s step height is the largest asperity; with the apex at its place the swing passes it by the

@@ -76,16 +76,19 @@ def _norm3(v: np.ndarray) -> float:
 
 
 class CrawlPlanner:
-    """Planner of the statically stable crawl; ``hips_in_base`` (4, 3) [m] the HAA joints. The user's set-point
-    comes with every :meth:`update` (a :class:`~quadcrawl.interface.Command`, horizontal frame)."""
+    """Planner of the statically stable crawl; ``hips_in_base`` (4, 3) [m] the HAA joints, ``foot_radius`` [m] the
+    feet's (their centres, which the planner places, stand that far above the height map's surface). The user's
+    set-point comes with every :meth:`update` (a :class:`~quadcrawl.interface.Command`, horizontal frame)."""
 
     def __init__(
         self,
         params: ControllerParams,
         hips_in_base: np.ndarray,
         joint_limits: tuple[np.ndarray, np.ndarray] | None = None,
+        foot_radius: float = 0.0,
     ) -> None:
         self.p = params
+        self.foot_radius = float(foot_radius)  # [m] a foot's centre stands this far above the map's surface
         self._cos_touchdown_cone = math.cos(math.radians(params.touchdown.force_cone_deg))
         # (12,) [rad] lower and upper joint limits, leg order: a foot held back at the end of its leg's range is
         # no obstacle for the step reflex (None: unknown, never the case for a robot built from its URDF)
@@ -240,7 +243,7 @@ class CrawlPlanner:
                 lo, target, hm, edge_margin_m=vp.edge_margin_m, max_shift_m=vp.edge_shift_max_m, flat_m=vp.flat_tol_m
             )
             self.vision_counts["conservative_shifts"] += shift != 0.0
-        corrected, used = vision_foothold(target, hm)  # eq. (14)
+        corrected, used = vision_foothold(target, hm, self.foot_radius)  # eq. (14)
         if not used:
             self.vision_counts["fallbacks"] += 1
             return target, R_WS, step_height, sp.apex_ratio, False
@@ -251,9 +254,10 @@ class CrawlPlanner:
         R = swing_frame(lo, corrected, st.R_WB)  # eq. (15)
         if R is not None:
             R_WS = project_terrain_normal(R, hm.normal(corrected[0], corrected[1], vp.normal_radius_m))
+        r = np.array([0.0, 0.0, self.foot_radius])  # eq. (16) for the feet's lowest points, on the surface
         c = optimise_clearance(  # eq. (16)
-            lo,
-            corrected,
+            lo - r,
+            corrected - r,
             hm,
             vp.clearance_samples,
             vp.clearance_margin_m,
@@ -305,7 +309,7 @@ class CrawlPlanner:
             max_shift_m=vp.edge_shift_max_m,
             flat_m=vp.flat_tol_m,
         )
-        corrected, used = vision_foothold(target, hm)
+        corrected, used = vision_foothold(target, hm, self.foot_radius)
         z_next = float(corrected[2]) if used else math.nan
         if resequence_leg(leg, st.feet_pos[:, 2], z_next, vp.resequence_tol_m) is not None:
             self.sm.swap_next(other)

@@ -46,16 +46,19 @@ def map_height(height_map: HeightQuery, x: float, y: float) -> float:
     return z if math.isfinite(z) else math.nan
 
 
-def vision_foothold(target_blind: np.ndarray, height_map: HeightQuery) -> tuple[np.ndarray, bool]:
+def vision_foothold(
+    target_blind: np.ndarray, height_map: HeightQuery, foot_radius: float = 0.0
+) -> tuple[np.ndarray, bool]:
     """Eq. (14): the heuristic foothold ``target_blind`` (3,) [m] (world) with its Z replaced by the map's
-    height at its (X, Y). Returns (foothold (3,), whether the map was used); where the map has no height
+    height at its (X, Y) (plus ``foot_radius`` [m]: the planner places the foot's centre, the map is the
+    surface it stands on). Returns (foothold (3,), whether the map was used); where the map has no height
     there (a NaN cell, off the map) the blind foothold is returned unchanged (the blind rule for that
     foothold)."""
     tg = np.array(target_blind, dtype=float)
     z = map_height(height_map, tg[0], tg[1])
     if math.isnan(z):
         return tg, False
-    tg[2] = z  # eq. (14)
+    tg[2] = z + foot_radius  # eq. (14)
     return tg, True
 
 
