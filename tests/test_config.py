@@ -242,7 +242,7 @@ def test_errors_name_the_dotted_path(table: dict, message: str) -> None:
 def test_unknown_key_lists_the_known_ones() -> None:
     message = error_of({"kp_jiont": 300})
     assert message.startswith("controller.kp_jiont: unknown key (allowed: trunk_rate_hz, kp_joint, ")
-    assert "stepping, terrain, touchdown, step_reflex, height_reflex, slip)" in message
+    assert "stepping, terrain, touchdown, step_reflex, height_reflex, slip" in message  # more groups may follow
     assert message.endswith("did you mean 'kp_joint'?")
 
 

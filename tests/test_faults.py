@@ -80,7 +80,8 @@ def test_faults_parse_and_round_trip() -> None:
 
 
 def test_every_fault_signal_is_injectable_and_checked() -> None:
-    assert set(SIGNAL_FIELDS) == set(SIGNALS)
+    # the height map is checked by the controller (stale or empty: no map, blind), not by the sensor checks
+    assert set(SIGNAL_FIELDS) == {*SIGNALS, "height_map"}
     fields = {f.name for f in dataclasses.fields(Sensors)}
     assert all(set(names) <= fields for names in SIGNAL_FIELDS.values())
 
@@ -457,7 +458,7 @@ def test_cli_exit_statuses_of_faults(tmp_path, capsys, monkeypatch) -> None:
     )
     assert main(["run", str(bad), "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert "faults[0].signal" in err and "height map does not exist" in err
+    assert "faults[0].signal" in err and "perception.mode is 'blind'" in err
     stop = tmp_path / "stop.toml"
     stop.write_text(
         'name = "s"\nduration_s = 0.3\nfaults = [{ type = "nan", signal = "imu", t = 0.1, duration_s = 0.5 }]\n'

@@ -25,7 +25,7 @@ METRIC_KEYS = {
     "min_stability_margin_m", "warnings",
 }  # fmt: skip
 # no goal; no shin sensors (reflexes.shin is null then)
-NULLABLE = {"goal_reached", "time_to_goal_s", "reflexes.step", "reflexes.height", "reflexes.shin", "safe_stop"}
+NULLABLE = {"perception", "goal_reached", "time_to_goal_s", "reflexes.step", "reflexes.height", "reflexes.shin", "safe_stop"}
 
 
 def _numbers(d: dict, prefix: str = ""):
@@ -80,7 +80,7 @@ def test_stand_metrics_complete_and_finite(stand) -> None:
     assert set(m["controller_tick_us"]) >= {"median", "p99", "max"}
     assert set(m["reflexes"]) >= {"step", "height"}
     assert set(m["final_pose"]) >= {"x", "y", "yaw_deg"}
-    assert (m["scenario"], m["seed"], m["robot"], m["perception"]) == ("stand", 0, "hyq", "blind")
+    assert (m["scenario"], m["seed"], m["robot"], m["perception"]) == ("stand", 0, "hyq", None)  # null: blind
     for key, value in _numbers(m):
         if key in NULLABLE:
             continue

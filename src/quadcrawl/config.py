@@ -22,6 +22,7 @@ __all__ = [
     "HYQ_STEPPING",
     "ControllerParams",
     "HeightReflexParams",
+    "PerceptionQualityParams",
     "RENAMED_KEYS",
     "SIM_DT",
     "SlipParams",
@@ -253,6 +254,41 @@ class SlipParams(Schema, path="controller.slip"):
     foot_lost_m: float = param(0.06, unit="m", gt=0.0, doc="slide from the touchdown point that makes a foot lost")
 
 
+@dataclass(frozen=True)
+class PerceptionQualityParams(Schema, path="controller.perception_quality"):
+    """How the controller judges the height map and chooses its use (perception.mode = auto; ours, beyond the
+    paper's "in multiple ways, according to the quality of the 3D map"). At every touchdown the map's height
+    at the foot is compared with the haptic touchdown height (the foot's estimated z less its radius); the RMS
+    of the last ``window_touchdowns`` residuals picks the layer: full (eqs. 14-16) below ``z_only_above_m``,
+    z_only (eq. 14) below ``blind_above_m``, blind (IV-A) above; a layer is left for a better one only once the
+    RMS is ``hysteresis_m`` below the threshold. A map older than its expected latency plus
+    ``map_timeout_s`` is stale and not used (blind), whatever the mode."""
+
+    window_touchdowns: int = param(8, ge=1, doc="touchdowns in the quality's RMS (two crawl cycles)")
+    min_touchdowns: int = param(3, ge=1, doc="residuals needed before auto changes layer")
+    z_only_above_m: float = param(0.03, unit="m", gt=0.0, doc="RMS above which auto drops full to z_only")
+    blind_above_m: float = param(0.06, unit="m", gt=0.0, doc="RMS above which auto drops to blind")
+    hysteresis_m: float = param(0.01, unit="m", ge=0.0, doc="how far below a threshold the RMS must be to go back up")
+    initial_use: str = param(
+        "full", choices=("blind", "z_only", "full"), doc="auto's layer before the first residuals are in"
+    )
+    map_timeout_s: float = param(
+        0.5, unit="s", gt=0.0, doc="a map older than its latency plus this is stale: not used (blind)"
+    )
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.blind_above_m <= self.z_only_above_m:
+            self.fail(
+                "blind_above_m",
+                f"must exceed z_only_above_m ({self.z_only_above_m:g}), got {self.blind_above_m:g}",
+            )
+        if self.hysteresis_m >= self.z_only_above_m:
+            self.fail(
+                "hysteresis_m", f"must be below z_only_above_m ({self.z_only_above_m:g}), got {self.hysteresis_m:g}"
+            )
+
+
 # ----------------------------------------------------------------------------------------------------------
 # The controller
 # ----------------------------------------------------------------------------------------------------------
@@ -339,6 +375,10 @@ class ControllerParams(Schema, path="controller"):
     step_reflex: StepReflexParams = param(StepReflexParams(), doc="step reflex (Section V-C)")
     height_reflex: HeightReflexParams = param(HeightReflexParams(), doc="height reflex (Section V-B)")
     slip: SlipParams = param(SlipParams(), doc="slip detection (Section V-A)")
+    # -- perception --
+    perception_quality: PerceptionQualityParams = param(
+        PerceptionQualityParams(), doc="map quality and the choice of its use (perception.mode = auto)"
+    )
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -14,6 +14,12 @@ Every reading is checked first (:mod:`quadcrawl.estimation.sensor_check`): a bad
 frozen) is replaced by what the other sensors give, and a fault that lasts ``fault_timeout_s`` or longer
 makes a safe stop: the crawl planner is replaced by :class:`~quadcrawl.planning.safe_stop.SafeStopPlanner`
 for the rest of the run, and :attr:`Controller.safe_stop` says which signal stopped it, why and when.
+
+The height map (``Sensors.height_map``) reaches the planner as a :class:`~quadcrawl.interface.MapView`, or not
+at all, as ``perception_mode`` says: blind: never; vision: always, for full use (eqs. 14-16); auto: the use
+the map's measured quality allows (:mod:`quadcrawl.perception.quality`: touchdown residuals). A map that is
+missing, stale (older than its expected latency plus ``perception_quality.map_timeout_s``: a frozen
+perception system) or empty (every cell NaN) is no map: the planner steps blind until a fresh one comes.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ from quadcrawl.interface import (
     STAND_STILL,
     Command,
     JointReadings,
+    MapView,
     Planner,
     PlannerOutput,
     RobotState,
@@ -41,11 +48,15 @@ from quadcrawl.interface import (
     TrunkOutput,
 )
 from quadcrawl.mathx.rotations import matrix_to_rpy
+from quadcrawl.perception.heightmap import HeightMap
+from quadcrawl.perception.quality import MapQuality
 from quadcrawl.planning.safe_stop import SafeStopPlanner
 from quadcrawl.planning.stand import StandPlanner
 from quadcrawl.robot.model import RobotModel
 
-__all__ = ["Controller", "build_controller"]
+__all__ = ["PERCEPTION_MODES", "Controller", "build_controller"]
+
+PERCEPTION_MODES = ("blind", "vision", "auto")
 
 log = logging.getLogger(__name__)
 
@@ -64,13 +75,29 @@ class Controller:
     ``sensor_check`` holds the checks of the readings (its ``events``: every fault seen); ``safe_stop`` is
     None, or the fault that stopped the crawl (signal, reason, and ``t_start``; ``safe_stop_t`` [s] when the
     stop began).
+
+    ``perception_mode`` (blind | vision | auto) says how the height map is used, ``map_latency_s`` [s] how old
+    the perception system's maps are expected to be (a map older than that plus
+    ``perception_quality.map_timeout_s`` is stale). ``map_quality`` measures the map at every touchdown
+    (vision and auto); ``map_view`` is the view the planner got at the last trunk tick (None: blind);
+    ``stale_map_ticks`` counts the trunk ticks that had a map but could not use it (stale or empty).
     """
 
     def __init__(
-        self, robot: RobotModel, params: ControllerParams | None = None, planner: Planner | None = None
+        self,
+        robot: RobotModel,
+        params: ControllerParams | None = None,
+        planner: Planner | None = None,
+        perception_mode: str = "blind",
+        map_latency_s: float = 0.0,
     ) -> None:
+        if perception_mode not in PERCEPTION_MODES:
+            raise ValueError(f"perception_mode: {perception_mode!r} must be one of {PERCEPTION_MODES}")
         self.robot = robot
         self.params = p = params or ControllerParams()
+        self.perception_mode = perception_mode
+        self.map_latency_s = float(map_latency_s)
+        self.map_quality = MapQuality(p.perception_quality)
         self.planner: Planner = planner or StandPlanner()
         self.posture = np.array([*p.posture_front, *p.posture_front, *p.posture_hind, *p.posture_hind])
         self.estimator = StateEstimator(robot, p.contact_threshold_n)
@@ -103,6 +130,10 @@ class Controller:
         self.safe_stop: SensorFaultEvent | None = None
         self.safe_stop_t: float | None = None
         self.bad_torque_ticks = 0  # ticks whose torques were not finite (replaced by zero: a last line)
+        self.map_quality.reset()
+        self.map_view: MapView | None = None
+        self.stale_map_ticks = 0
+        self._map_checked: HeightMap | None = None  # the last map found non-empty (checked once per map)
 
     @property
     def q_des(self) -> np.ndarray:
@@ -146,7 +177,14 @@ class Controller:
         if not self._started:
             self.planner.reset(st.com, matrix_to_rpy(st.R_WB)[2], st.feet_pos)
             self._started = True
-        plan = self.planner.update(s.t, st, command)
+        if self.perception_mode == "blind":
+            plan = self.planner.update(s.t, st, command)
+        else:
+            hm = self._usable_map(s)
+            self.map_view = view = self._map_view(hm)
+            plan = self.planner.update(s.t, st, command, view)
+            if hm is not None and self.plan is not None:
+                self._measure_map(hm, st, self.plan.stance, plan.stance)
         wrench = self.trunk.desired_wrench(plan.trunk, st.com, st.com_vel, st.R_WB, st.omega)
         shin_legs = self._loaded_shins(st, plan)
         g = st.gravity_joints if self.params.leg_gravity_compensation else np.zeros(12)
@@ -176,6 +214,39 @@ class Controller:
         self.references.update(st, plan)
         self.state, self.plan = st, plan
         self.trunk_out = TrunkOutput(wrench_des=wrench, grf=grf, tau_ff=self.tau_ff, qp_status=status)
+
+    def _usable_map(self, s: Sensors) -> HeightMap | None:
+        """The delivered map if it can be used now: present, fresh and not empty."""
+        hm = s.height_map
+        if hm is None:
+            return None
+        if s.t - hm.t > self.map_latency_s + self.params.perception_quality.map_timeout_s:
+            self.stale_map_ticks += 1
+            return None
+        if hm is not self._map_checked:
+            if not np.isfinite(hm.heights).any():
+                self.stale_map_ticks += 1
+                return None
+            self._map_checked = hm
+        return hm
+
+    def _measure_map(self, hm: HeightMap, st: RobotState, stance_was: np.ndarray, stance: np.ndarray) -> None:
+        """The map's residual at each haptic touchdown of this tick: a leg the planner swung and now puts in
+        stance (its touchdown detected), at the foot's estimated position less its radius."""
+        radius = self.robot.foot_radius
+        for leg, (was, now) in enumerate(zip(stance_was.tolist(), stance.tolist(), strict=True)):
+            if now and not was:
+                x, y, z = st.feet_pos[leg].tolist()
+                self.map_quality.add_touchdown(hm, (x, y, z - radius))
+
+    def _map_view(self, hm: HeightMap | None) -> MapView | None:
+        """What the planner sees of the map ``hm`` (None: no usable map): per perception mode and quality."""
+        if hm is None:
+            return None
+        if self.perception_mode == "vision":
+            return MapView(hm, "full")
+        use = self.map_quality.use
+        return None if use == "blind" else MapView(hm, use)
 
     def _loaded_shins(self, st: RobotState, plan: PlannerOutput) -> np.ndarray:
         """Legs whose shin touches something and may carry load (Section V-D); counts new shin contacts."""
@@ -222,12 +293,19 @@ class Controller:
         return tau
 
 
-def build_controller(params: ControllerParams | None = None, robot: RobotModel | None = None) -> Controller:
+def build_controller(
+    params: ControllerParams | None = None,
+    robot: RobotModel | None = None,
+    perception_mode: str = "blind",
+    map_latency_s: float = 0.0,
+) -> Controller:
     """The crawl controller (Sections III-V) for ``robot`` (default: HyQ from example-robot-data) with
-    ``params`` (default: :class:`ControllerParams`'s). Step it with ``step(readings, command)``."""
+    ``params`` (default: :class:`ControllerParams`'s), using the height map as ``perception_mode`` says
+    (blind | vision | auto; ``map_latency_s`` [s]: the maps' expected age). Step it with
+    ``step(readings, command)``."""
     from quadcrawl.planning.crawl import CrawlPlanner
 
     params = params or ControllerParams()
     robot = robot or RobotModel()
     planner = CrawlPlanner(params, robot.hips_in_base, joint_limits=(robot.joint_lower, robot.joint_upper))
-    return Controller(robot, params, planner=planner)
+    return Controller(robot, params, planner=planner, perception_mode=perception_mode, map_latency_s=map_latency_s)

@@ -2,7 +2,8 @@
 
 Each fault hits one signal for t in [t, t + duration_s) (the readings' time stamps): ``nan`` makes its
 readings NaN, ``freeze`` repeats the last reading the controller got before ``t`` (a stale driver; a fault at
-the very first reading repeats that one). Both act on the full :class:`~quadcrawl.interface.Sensors` of the
+the very first reading repeats that one). On the ``height_map``: nan gives a map whose cells are all NaN,
+freeze repeats the last map (with its old scan time ``t``, by which the controller sees that it is stale). Both act on the full :class:`~quadcrawl.interface.Sensors` of the
 trunk ticks and, for ``joint_positions`` and ``joint_velocities``, on the encoder readings
 (:class:`~quadcrawl.interface.JointReadings`) of the ticks between them too.
 
@@ -18,6 +19,7 @@ from dataclasses import replace
 import numpy as np
 
 from quadcrawl.interface import JointReadings, Sensors
+from quadcrawl.perception.heightmap import HeightMap
 from quadcrawl.sim.scenario import FreezeFault, SensorFault
 
 __all__ = ["SIGNAL_FIELDS", "FaultInjector"]
@@ -31,6 +33,7 @@ SIGNAL_FIELDS: dict[str, tuple[str, ...]] = {
     "joint_velocities": ("joint_vel",),
     "joint_torques": ("joint_torque",),
     "foot_forces": ("foot_force_in_world",),
+    "height_map": ("height_map",),  # nan: every cell NaN (the scan time kept); freeze: the last map repeats
 }
 _JOINT_SIGNALS = ("joint_positions", "joint_velocities")
 _EPS = 1e-9  # [s]
@@ -64,6 +67,8 @@ class FaultInjector:
                 continue
             if isinstance(fault, FreezeFault):
                 out[name] = self._last.setdefault(name, value)  # none before: the first reading repeats
+            elif isinstance(value, HeightMap):
+                out[name] = value.with_heights(np.full(value.shape, np.nan))
             else:
                 out[name] = np.full(np.shape(value), np.nan)
         return out

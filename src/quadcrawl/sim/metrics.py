@@ -150,6 +150,35 @@ class MetricsRecorder(Observer):
         self.series = {key: np.asarray(v) for key, v in self._series.items()}
         self.metrics = self._metrics(loop)
 
+    def _perception(self) -> dict[str, Any] | None:
+        """metrics ``perception``: null when blind, else {mode, map_error_rms_m, switches} (the controller's
+        touchdown residuals of the map over the run, and how often auto changed the map's use)."""
+        mode = self.scenario.perception.mode
+        if mode == "blind":
+            return None
+        q = self._ctrl.map_quality
+        rms = q.rms_all_m
+        return {
+            "mode": mode,
+            "map_error_rms_m": round(rms, 5) if rms is not None else None,
+            "switches": q.switches if mode == "auto" else 0,
+        }
+
+    def _perception_warnings(self) -> list[str]:
+        p = self.scenario.perception
+        out = []
+        if p.mode == "blind":
+            keys = p.degradation_keys_set
+            if keys:
+                out.append(f"perception is blind: {', '.join('perception.' + k for k in keys)} had no effect")
+            return out
+        ctrl = self._ctrl
+        if ctrl.stale_map_ticks:
+            out.append(f"height map stale or empty on {ctrl.stale_map_ticks} trunk tick(s): stepped blind then")
+        if ctrl.map_quality.missed:
+            out.append(f"height map had no height under the foot at {ctrl.map_quality.missed} touchdown(s)")
+        return out
+
     def _metrics(self, loop: ClosedLoop) -> dict[str, Any]:
         scenario, world, ctrl = self.scenario, self._world, self._ctrl
         fell, fall_reason = self.fall.fell, self.fall.reason
@@ -181,12 +210,13 @@ class MetricsRecorder(Observer):
             warnings.append(f"{len(events)} sensor faults seen; sensor_faults lists the first {MAX_FAULTS_LISTED}")
         if ctrl.bad_torque_ticks:
             warnings.append(f"non-finite joint torques replaced by zero on {ctrl.bad_torque_ticks} tick(s)")
+        warnings += self._perception_warnings()
         com_err2, grf_err2, margins = self._com_err2, self._grf_err2, self._margins
         metrics: dict[str, Any] = {
             "scenario": scenario.name,
             "seed": scenario.seed,
             "robot": scenario.robot,
-            "perception": scenario.perception.mode,
+            "perception": self._perception(),
             "success": bool(success),
             "fell": bool(fell),
             "goal_reached": bool(goal_reached) if goal_x is not None else None,

@@ -17,7 +17,6 @@ import numpy as np
 
 from quadcrawl.config import ControllerParams
 from quadcrawl.controller import build_controller
-from quadcrawl.errors import UnsupportedFeatureError
 from quadcrawl.sim.loop import ClosedLoop, FallCheck, GoalCheck, Observer, Progress, scenario_commands
 from quadcrawl.sim.metrics import MetricsRecorder
 from quadcrawl.sim.scenario import Scenario
@@ -45,23 +44,15 @@ class RunResult:
     series: dict[str, np.ndarray] = field(default_factory=dict)
 
 
-def _check_supported(scenario: Scenario) -> None:
-    if scenario.perception.mode != "blind":
-        raise UnsupportedFeatureError(
-            f"perception mode {scenario.perception.mode!r} is accepted by the schema but the vision layers"
-            " come with the perception milestone; use 'blind'"
-        )
-
-
 def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
     """Simulate ``scenario`` for its duration (or until it falls / reaches the goal) and measure it."""
     opts = options or RunOptions()
-    _check_supported(scenario)
     params = ControllerParams.from_table(scenario.controller)
     out = Path(opts.out_dir) if opts.out_dir is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)  # fail before simulating, not after
-    ctrl = build_controller(params)
+    perception = scenario.perception
+    ctrl = build_controller(params, perception_mode=perception.mode, map_latency_s=perception.latency_s)
     world = World(scenario, ctrl.posture, robot=ctrl.robot)
     fall, goal = FallCheck(), GoalCheck(scenario.goal.x_m)
     recorder = MetricsRecorder(scenario, fall, goal)
