@@ -2,10 +2,11 @@
 
 Each fault hits one signal for t in [t, t + duration_s) (the readings' time stamps): ``nan`` makes its
 readings NaN, ``freeze`` repeats the last reading the controller got before ``t`` (a stale driver; a fault at
-the very first reading repeats that one). On the ``height_map``: nan gives a map whose cells are all NaN,
-freeze repeats the last map (with its old scan time ``t``, by which the controller sees that it is stale). Both act on the full :class:`~quadcrawl.interface.Sensors` of the
+the very first reading repeats that one). Both act on the full :class:`~quadcrawl.interface.Sensors` of the
 trunk ticks and, for ``joint_positions`` and ``joint_velocities``, on the encoder readings
-(:class:`~quadcrawl.interface.JointReadings`) of the ticks between them too.
+(:class:`~quadcrawl.interface.JointReadings`) of the ticks between them too. On the ``height_map``: nan gives
+a map whose cells are all NaN, freeze repeats the last map (with its old scan time ``t``, by which the
+controller sees that it is stale).
 
 The closed loop wraps its reads with a :class:`FaultInjector` only when the scenario has faults: a run
 without any pays nothing. ``counts`` says how many readings each fault changed (for tests and logs).
