@@ -370,7 +370,7 @@ NAN = {"type": "nan", "signal": "imu", "t": 1.0, "duration_s": 0.1}
             {**NAN, "signal": "lidar"},
             r"faults\[0\]\.signal: unknown value 'lidar' \(allowed: 'base_pose', 'base_twist', 'imu',",
         ),
-        ({**NAN, "signal": "height_map"}, r"faults\[0\]\.signal: 'height_map' needs a height map to fail, and perception"),
+        ({**NAN, "signal": "height_map"}, r"faults\[0\]\.signal: 'height_map' needs a height map to fail"),
         ({**NAN, "signal": "foot_forces"}, r"faults\[0\]\.signal: 'foot_forces' needs foot force sensors"),
         ({**NAN, "t": -1.0}, r"faults\[0\]\.t: must be >= 0, got -1"),
         ({**NAN, "duration_s": 0}, r"faults\[0\]\.duration_s: must be > 0, got 0"),

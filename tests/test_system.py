@@ -25,7 +25,8 @@ METRIC_KEYS = {
     "min_stability_margin_m", "warnings",
 }  # fmt: skip
 # no goal; no shin sensors (reflexes.shin is null then)
-NULLABLE = {"perception", "goal_reached", "time_to_goal_s", "reflexes.step", "reflexes.height", "reflexes.shin", "safe_stop"}
+NULLABLE = {"goal_reached", "time_to_goal_s", "reflexes.step", "reflexes.height", "reflexes.shin", "safe_stop"}
+NULLABLE |= {"perception"}  # null when blind
 
 
 def _numbers(d: dict, prefix: str = ""):
