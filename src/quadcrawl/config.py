@@ -270,12 +270,23 @@ class VisionParams(Schema, path="controller.vision"):
     step_height_max_m: float = param(
         0.22, unit="m", gt=0.0, doc="largest step height the clearance optimisation may ask for"
     )
+    # the foot's radius and its lag behind the swing reference (3-6 cm measured on the ramp)
+    clearance_dilation_m: float = param(
+        0.05, unit="m", ge=0.0, doc="ours: the slice's heights are the highest within this distance along the swing"
+    )
+    # 2 m/s: what the blind swing's rise peaks at (0.13 m apex at 0.125 s), so flat ground keeps its timing
+    rise_speed_max_mps: float = param(
+        2.0, unit="m/s", gt=0.0, doc="ours: a full-vision swing lasts long enough that its rise peaks below this"
+    )
     # stair mode (VII-B)
     resequence_tol_m: float = param(
         0.05, unit="m", gt=0.0, doc="feet of a pair more than this apart in height stand on different steps"
     )
     edge_margin_m: float = param(
         0.08, unit="m", ge=0.0, doc="conservative stepping: level ground this far before and after a foothold"
+    )
+    stair_pitch_fraction: float = param(
+        0.5, ge=0.0, le=1.0, doc="ours: in stair mode the trunk pitches by this share of the terrain plane's pitch"
     )
     edge_shift_max_m: float = param(
         0.14, unit="m", ge=0.0, doc="conservative stepping: largest shift of a foothold along the swing plane"

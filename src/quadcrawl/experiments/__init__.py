@@ -46,10 +46,20 @@ class Experiment:
 
 
 # Imported after the classes above: each experiment module imports them from this (partly initialised) package.
+from quadcrawl.experiments import perception_quality as _perception_quality  # noqa: E402
 from quadcrawl.experiments import rescheduling as _rescheduling  # noqa: E402
+from quadcrawl.experiments import stairs as _stairs  # noqa: E402
 from quadcrawl.experiments import terrain_estimation as _terrain_estimation  # noqa: E402
 
-EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (_rescheduling.EXPERIMENT, _terrain_estimation.EXPERIMENT)}
+EXPERIMENTS: dict[str, Experiment] = {
+    e.name: e
+    for e in (
+        _rescheduling.EXPERIMENT,
+        _terrain_estimation.EXPERIMENT,
+        _stairs.EXPERIMENT,
+        _perception_quality.EXPERIMENT,
+    )
+}
 
 
 def get_experiment(name: str) -> Experiment:

@@ -57,17 +57,27 @@ def apex_time_ratio(distance_share: float, chi_min: float = 0.3) -> float:
     return min(max(0.5 * (lo + hi), chi_min), 1.0 - chi_min)
 
 
-def clearance_profile(foot: np.ndarray, target: np.ndarray, height_map: HeightQuery, n: int) -> np.ndarray:
+def clearance_profile(
+    foot: np.ndarray, target: np.ndarray, height_map: HeightQuery, n: int, dilation_m: float = 0.0
+) -> np.ndarray:
     """Steps 1-4 of eq. (16): delta_k_perp (n,) [m], k = 1..n, the terrain's rise above the segment from
     the lift-off ``foot`` (3,) to the ``target`` (3,) [m] (world), perpendicular to it; NaN where the map
-    has no height."""
+    has no height. Ours, ``dilation_m`` > 0: h_k is the highest of the map at s_k and ``dilation_m`` before
+    and after it along the step (a riser's face is met by the foot's front, and by a foot that lags its
+    reference, before the reference itself reaches it)."""
     f = np.asarray(foot, dtype=float)
     g = np.asarray(target, dtype=float)
     k = np.arange(1, n + 1, dtype=float) / n
     s = g[None, :] * k[:, None] + f[None, :] * (1.0 - k[:, None])  # step 1
     h = np.asarray(height_map.heights_at(s[:, :2]), dtype=float)  # step 2
-    delta = np.maximum(h - s[:, 2], 0.0)  # step 3 (NaN stays NaN)
     d = g - f
+    d_xy = float(np.hypot(d[0], d[1]))
+    if dilation_m > 0.0 and d_xy > 1e-9:
+        u = d[:2] / d_xy
+        for sign in (-1.0, 1.0):
+            other = np.asarray(height_map.heights_at(s[:, :2] + sign * dilation_m * u[None, :]), dtype=float)
+            h = np.where(np.isnan(other), h, np.fmax(h, other))
+    delta = np.maximum(h - s[:, 2], 0.0)  # step 3 (NaN stays NaN)
     length = float(np.linalg.norm(d))
     b_z = d[2] / length if length > 1e-12 else 0.0
     # step 4: || delta e_z - (delta b_z) b || = delta sqrt(1 - b_z^2) for a unit b
@@ -98,12 +108,13 @@ def optimise_clearance(
     apex_ratio_default: float,
     min_known: float = 0.5,
     min_asperity_m: float = 0.01,
+    dilation_m: float = 0.0,
 ) -> Clearance:
     """Step 5 of eq. (16) and the swing's apex: the step height max_k delta_k_perp + ``margin_m``, within
     [``step_height_min_m``, ``step_height_max_m``], and the apex at k_max / N of the way (``apex_ratio_default``
     where nothing rises more than ``min_asperity_m`` above the segment: a map's own roughness, a scan's noise,
     moves no apex). Fewer than ``min_known`` of the N cells known: not ``valid``, the nominal height and apex."""
-    delta = clearance_profile(foot, target, height_map, n)
+    delta = clearance_profile(foot, target, height_map, n, dilation_m)
     known = np.isfinite(delta)
     if known.sum() < min_known * n:
         return Clearance(0.0, 0, step_height_min_m, apex_ratio_default, False)

@@ -169,6 +169,8 @@ class CrawlPlanner:
         yaw_tg = yaw_from_ipsilateral_feet(feet)  # Fig. 4 right
         rpy_now = matrix_to_rpy(st.R_WB)
         roll, pitch = terrain_roll_pitch(self.plane.normal, yaw_tg)  # the plane's, about the target heading
+        if self.stairs_active:  # ours: the front legs' HFE meets its limit on a flight with the trunk at its slope
+            pitch *= self.p.vision.stair_pitch_fraction
         duration = self._body_motion_duration(com_tg - st.com, self.sm.t_move_body)
         if duration > self.sm.t_move_body:
             self.sm.hold_phase(duration)
@@ -201,7 +203,10 @@ class CrawlPlanner:
             self.step_reflex.started(leg, t)
             self._reflexes_in_swing = 1
         else:
-            self.swing = SwingTrajectory(lo, target, R_WS, self.sm.t_swing, step_height, apex_ratio, search)
+            T_sw = self.sm.t_swing
+            if used and self._map.use == "full":  # ours: a rise the foot can follow (the quintic peaks at 1.875 h / t)
+                T_sw = max(T_sw, 1.875 * step_height / (apex_ratio * self.p.vision.rise_speed_max_mps))
+            self.swing = SwingTrajectory(lo, target, R_WS, T_sw, step_height, apex_ratio, search)
         self.swing_t0 = t
         if self._map is not None:
             self.swing_log.append((t, leg, lo.copy(), target, step_height, apex_ratio, used, self.stairs_active))
@@ -240,7 +245,12 @@ class CrawlPlanner:
         full = mv.use == "full"
         if full and self.stairs_active:
             target, shift = conservative_foothold(
-                lo, target, hm, edge_margin_m=vp.edge_margin_m, max_shift_m=vp.edge_shift_max_m, flat_m=vp.flat_tol_m
+                lo,
+                target,
+                hm,
+                edge_margin_m=vp.edge_margin_m,
+                max_shift_m=vp.edge_shift_max_m,
+                flat_m=vp.flat_tol_m,
             )
             self.vision_counts["conservative_shifts"] += shift != 0.0
         corrected, used = vision_foothold(target, hm, self.foot_radius)  # eq. (14)
@@ -264,6 +274,7 @@ class CrawlPlanner:
             sp.step_height_m,
             vp.step_height_max_m,
             sp.apex_ratio,
+            dilation_m=vp.clearance_dilation_m,
         )
         if c.valid:
             return corrected, R_WS, c.step_height_m, c.apex_ratio, True
