@@ -236,14 +236,15 @@ class CrawlPlanner:
     def _vision_step(
         self, st: RobotState, lo: np.ndarray, target: np.ndarray, R_WS: np.ndarray, step_height: float
     ) -> tuple[np.ndarray, np.ndarray, float, float, bool]:
-        """The heuristic foothold ``target`` corrected by the map (eq. 14; in stair mode first moved away from
-        the step edges, VII-B 2) and, with the full map, the swing frame of eq. (15) tilted to the map's normal
-        and the apex of eq. (16). Returns (foothold, R_WS, step height, apex ratio, map used); a foothold on an
-        unknown cell keeps the blind rule (foothold, terrain frame, blind step height)."""
+        """The heuristic foothold ``target`` corrected by the map (eq. 14; first moved away from edges, VII-B 2,
+        in stair mode and, with ``vision.conservative_everywhere``, with every full map) and, with the full map,
+        the swing frame of eq. (15) tilted to the map's normal and the apex of eq. (16). Returns (foothold, R_WS,
+        step height, apex ratio, map used); a foothold on an unknown cell keeps the blind rule (foothold, terrain
+        frame, blind step height)."""
         mv = self._map
         hm, vp, sp = mv.height_map, self.p.vision, self.sp
         full = mv.use == "full"
-        if full and self.stairs_active:
+        if full and (self.stairs_active or vp.conservative_everywhere):
             target, shift = conservative_foothold(
                 lo,
                 target,
