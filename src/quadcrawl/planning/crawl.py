@@ -143,6 +143,7 @@ class CrawlPlanner:
         )
         # (t, leg, lift-off foot (3,), foothold (3,), step height [m], apex ratio, map used, stair mode) per swing
         self.swing_log: list[tuple] = []
+        self.touchdown_errors: list[float] = []  # [m] planned foothold z - touchdown z, every touchdown
 
     def _plan_steps(self, cmd: tuple[float, float, float]) -> StepPlan:
         plan = default_step(np.array(cmd[:2]), cmd[2], self.sp)  # eq. (5)
@@ -397,6 +398,8 @@ class CrawlPlanner:
         return ref
 
     def _touchdown(self, st: RobotState, leg: int) -> None:
+        if self.swing is not None:  # how far the planned foothold's height was off the haptic touchdown's
+            self.touchdown_errors.append(float(self.swing.p_tg[2] - st.feet_pos[leg, 2]))
         self.slip.on_touchdown(leg, st.feet_pos[leg])
         self.feet_ref[leg] = st.feet_pos[leg]
         if self.p.rise_memory_swings:

@@ -1,0 +1,34 @@
+"""Vision stepping and the stair mode in closed loop (MuJoCo): HyQ on the paper's 14 cm x 48 cm stairs."""
+
+from __future__ import annotations
+
+import pytest
+
+from quadcrawl.experiments.stairs import StairsCourse, run_stairs
+from quadcrawl.sim.runner import RunOptions, run_scenario
+from quadcrawl.sim.scenario import load_scenario
+
+
+def test_two_steps_of_14_cm_with_vision_and_the_stair_mode() -> None:
+    """Two steps up from x = 0.6 m to the top, at the defaults (stair mode auto): reached; every foothold came
+    from the map, the stair mode was on, and every swing foot passed every edge."""
+    course = StairsCourse(rise=0.14, tread=0.48, count=2, x_up=0.6, down=False, goal_after_m=0.3)
+    m, edges, ctrl = run_stairs(course, "vision", "auto")
+    assert m["success"] and not m["fell"], m["warnings"]
+    counts = ctrl.planner.vision_counts
+    assert counts["fallbacks"] == 0 and counts["full"] >= m["touchdowns"] - 1  # the swing in flight at the end
+    assert counts["stair_body_motions"] > 0
+    clearances = edges.clearances()["up"]
+    assert len(clearances) >= 6 and min(clearances) > -0.01  # (a foot lower than the edge would be stuck on it)
+
+
+@pytest.mark.slow
+def test_the_stairs_scenario_reaches_its_goal_and_blind_does_not() -> None:
+    """`quadcrawl run stairs`: 4 up, a landing, 4 down, goal past the bottom (92-94 s measured); blind on the same
+    stairs falls at the first riser (t = 8 s measured)."""
+    scn = load_scenario("stairs")
+    m = run_scenario(scn, RunOptions(write_log=False)).metrics
+    assert m["success"] and m["perception"]["mode"] == "vision", m["warnings"]
+    assert m["reflexes"]["step"] <= 2
+    blind, _, _ = run_stairs(StairsCourse(), "blind", "auto")
+    assert not blind["success"]
