@@ -283,7 +283,7 @@ class VisionParams(Schema, path="controller.vision"):
         0.05, unit="m", gt=0.0, doc="feet of a pair more than this apart in height stand on different steps"
     )
     edge_margin_m: float = param(
-        0.08, unit="m", ge=0.0, doc="conservative stepping: level ground this far before and after a foothold"
+        0.10, unit="m", ge=0.0, doc="conservative stepping: level ground this far before and after a foothold"
     )
     stair_pitch_fraction: float = param(
         0.5, ge=0.0, le=1.0, doc="ours: in stair mode the trunk pitches by this share of the terrain plane's pitch"

@@ -207,7 +207,10 @@ class CrawlPlanner:
             T_sw = self.sm.t_swing
             if used and self._map.use == "full":  # ours: a rise the foot can follow (the quintic peaks at 1.875 h / t)
                 T_sw = max(T_sw, 1.875 * step_height / (apex_ratio * self.p.vision.rise_speed_max_mps))
-            self.swing = SwingTrajectory(lo, target, R_WS, T_sw, step_height, apex_ratio, search)
+            # a vision swing frame is tilted to the step; the searching motion stays along the terrain normal n_t
+            # (IV-A): along the tilted axis a foot that searches for a lower tread creeps towards the next riser
+            normal = self.plane.normal if used and self._map.use == "full" else None
+            self.swing = SwingTrajectory(lo, target, R_WS, T_sw, step_height, apex_ratio, search, normal)
         self.swing_t0 = t
         if self._map is not None:
             self.swing_log.append((t, leg, lo.copy(), target, step_height, apex_ratio, used, self.stairs_active))

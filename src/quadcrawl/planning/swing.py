@@ -20,7 +20,7 @@ __all__ = ["StepReflexTrajectory", "SwingTrajectory"]
 class SwingTrajectory:
     """One leg's swing: from ``foot_liftoff`` (3,) [m] to ``foot_target`` (3,) [m] (world) in ``duration``
     [s], expressed in the swing frame ``R_WS`` (3, 3); apex ``step_height`` [m] at ``apex_ratio``; search
-    along -R_WS[:, 2] at ``search_speed`` [m/s] after the end."""
+    along -R_WS[:, 2] (or -``search_normal`` (3,), unit) at ``search_speed`` [m/s] after the end."""
 
     def __init__(
         self,
@@ -31,6 +31,7 @@ class SwingTrajectory:
         step_height: float,
         apex_ratio: float,
         search_speed: float,
+        search_normal: np.ndarray | None = None,
     ) -> None:
         self.p_lo = np.array(foot_liftoff, dtype=float)
         self.p_tg = np.array(foot_target, dtype=float)
@@ -47,6 +48,8 @@ class SwingTrajectory:
         self._R_rows = self.R.tolist()
         self._p_lo = self.p_lo.tolist()
         self._p_tg = self.p_tg.tolist()
+        # the searching motion's direction (up): the swing frame's Z axis, or the terrain normal given
+        self._search = (self.R[:, 2] if search_normal is None else np.asarray(search_normal, dtype=float)).tolist()
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, bool]:
         """(foot position (3,), velocity (3,), searching) in the world at swing time t [s]."""
@@ -67,10 +70,11 @@ class SwingTrajectory:
                 [r00 * vx + r01 * vy + r02 * vz, r10 * vx + r11 * vy + r12 * vz, r20 * vx + r21 * vy + r22 * vz]
             )
             return p, v, False
-        # searching: along -n_t (the swing frame's Z axis) from the target
+        # searching: along -n_t (the swing frame's Z axis, or the normal given) from the target
         depth = self.search_speed * (t - self.duration)
         g0, g1, g2 = self._p_tg
         s = self.search_speed
+        r02, r12, r22 = self._search
         return (
             np.array([g0 - depth * r02, g1 - depth * r12, g2 - depth * r22]),
             np.array([-s * r02, -s * r12, -s * r22]),
