@@ -126,7 +126,7 @@ def test_bad_scenario_file_exits_2(name, words, tmp_path, capsys) -> None:
         (["run", "stand", "--set", "nonsense=1"], ("nonsense",)),
         (["run", "stand", "--set", "duration_s"], ("duration_s",)),
         (["run", "stand", "--duration", "-3"], ("duration_s",)),
-        (["run", str(SCENARIOS / "cart.toml")], ("cart",)),
+        (["run", str(SCENARIOS / "cart.toml")], ("cart", "disturbance[0].attach_in_base")),
         (["run", "stand", "--perception", "vision", "--set", "perception.dropout=1"], ("perception.dropout",)),
         (["run", "stand", "--set", "perception.noise_std_m=-0.01"], ("perception.noise_std_m",)),
         (["run", "stand", "--set", "perception.resolution_m=0.07"], ("perception.resolution_m",)),

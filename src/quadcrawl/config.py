@@ -21,6 +21,7 @@ from quadcrawl.schema import ErrorFactory, Schema, describe_value, from_table, p
 __all__ = [
     "HYQ_STEPPING",
     "ControllerParams",
+    "DisturbanceObserverParams",
     "HeightReflexParams",
     "PerceptionQualityParams",
     "RENAMED_KEYS",
@@ -337,6 +338,37 @@ class PerceptionQualityParams(Schema, path="controller.perception_quality"):
             )
 
 
+@dataclass(frozen=True)
+class DisturbanceObserverParams(Schema, path="controller.observer"):
+    """Momentum-based disturbance observer (Section VIII, eqs. 32-36): the external wrench at the CoM."""
+
+    enabled: bool = param(True, doc="estimate the external wrench (RobotState.external_wrench; None when off)")
+    form: str = param(
+        "momentum",
+        choices=("momentum", "spatial"),
+        doc="eq. (34) on the centroidal momentum in world axes, or eq. (36) in trunk axes with the v x I v term",
+    )
+    gain_lin: Vec3 = param(
+        (10.0, 10.0, 10.0), unit="1/s", gt=0.0, broadcast=True, doc="G_lin: the force estimate's bandwidth"
+    )
+    gain_ang: Vec3 = param(
+        (10.0, 10.0, 10.0), unit="1/s", gt=0.0, broadcast=True, doc="G_ang: the torque estimate's bandwidth"
+    )
+    joint_limit_margin_rad: float = param(
+        0.01,
+        unit="rad",
+        ge=0.0,
+        doc="the estimate holds while a loaded leg's joint is this close to a limit (its torque misses the stop's)",
+    )
+    swing_force_ramp_n: tuple[float, float] = param(
+        (50.0, 150.0),
+        unit="N",
+        ge=0.0,
+        ordered=True,
+        doc="a swinging leg's estimated GRF counts from 0 at the first normal force to fully at the second",
+    )
+
+
 # ----------------------------------------------------------------------------------------------------------
 # The controller
 # ----------------------------------------------------------------------------------------------------------
@@ -424,6 +456,19 @@ class ControllerParams(Schema, path="controller"):
         doc="stair locomotion mode (VII-B) on top of vision stepping: auto = stairs detected from the map; "
         "needs perception vision or auto",
     )
+    # -- external disturbances (Section VIII) --
+    disturbance_compensation: bool = param(
+        True, doc="W_d = W_vm + W_g - W_ext: the trunk controller takes the observer's estimate off (eq. 37)"
+    )
+    zmp_shift: bool = param(
+        True, doc="the body motion's CoM target moved by the ZMP shift of the estimated wrench (eqs. 38-40)"
+    )
+    zmp_shift_filter_s: float = param(
+        1.0, unit="s", ge=0.0, doc="ours: the ZMP shift follows the estimate low-passed with this time constant"
+    )
+    zmp_shift_max_m: float = param(
+        0.15, unit="m", ge=0.0, doc="ours: the longest ZMP shift of the CoM target (a wrong estimate stays harmless)"
+    )
     # -- the planner's parts --
     stepping: SteppingParams = param(HYQ_STEPPING, doc="heuristic stepping (eqs. 5-12)")
     terrain: TerrainParams = param(TerrainParams(), doc="terrain estimator (Section VI-C)")
@@ -438,6 +483,7 @@ class ControllerParams(Schema, path="controller"):
     perception_quality: PerceptionQualityParams = param(
         PerceptionQualityParams(), doc="map quality and the choice of its use (perception.mode = auto)"
     )
+    observer: DisturbanceObserverParams = param(DisturbanceObserverParams(), doc="disturbance observer (Section VIII)")
 
     def __post_init__(self) -> None:
         super().__post_init__()

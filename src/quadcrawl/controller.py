@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -34,6 +35,7 @@ from quadcrawl.config import ControllerParams
 from quadcrawl.control.impedance import JointImpedance
 from quadcrawl.control.joint_references import JointReferences
 from quadcrawl.control.trunk import TrunkController
+from quadcrawl.estimation.disturbance_observer import DisturbanceObserver, contact_weights
 from quadcrawl.estimation.sensor_check import SensorCheck, SensorFaultEvent, stance_leg_velocity
 from quadcrawl.estimation.state import StateEstimator
 from quadcrawl.interface import (
@@ -101,6 +103,8 @@ class Controller:
         self.planner: Planner = planner or StandPlanner()
         self.posture = np.array([*p.posture_front, *p.posture_front, *p.posture_hind, *p.posture_hind])
         self.estimator = StateEstimator(robot, p.contact_threshold_n)
+        self.observer = DisturbanceObserver(robot, p.observer) if p.observer.enabled else None
+        self._q_lower, self._q_upper = np.asarray(robot.joint_lower), np.asarray(robot.joint_upper)
         data = robot.model.createData()
         q0 = robot.q_pin(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), self.posture)
         pin.ccrba(robot.model, data, q0, np.zeros(robot.nv))
@@ -125,6 +129,8 @@ class Controller:
         self._shin_was = [False] * 4  # (4,) which shins touched at the last trunk tick
         self._started = False
         self.sensor_check.reset()
+        if self.observer is not None:
+            self.observer.reset()
         if isinstance(self.planner, SafeStopPlanner):  # the planner it took over from walks again
             self.planner = self.planner.previous
         self.safe_stop: SensorFaultEvent | None = None
@@ -174,6 +180,8 @@ class Controller:
         st = self.estimate(s)
         if self.sensor_check.twist_bad and self.plan is not None:
             st = stance_leg_velocity(st, self.plan.stance & (self.plan.load_scale > 0.5))
+        if self.observer is not None:
+            st = replace(st, external_wrench=self._observe(s, st))
         if not self._started:
             self.planner.reset(st.com, matrix_to_rpy(st.R_WB)[2], st.feet_pos)
             self._started = True
@@ -185,7 +193,8 @@ class Controller:
             plan = self.planner.update(s.t, st, command, view)
             if hm is not None and self.plan is not None:
                 self._measure_map(hm, st, self.plan.stance, plan.stance)
-        wrench = self.trunk.desired_wrench(plan.trunk, st.com, st.com_vel, st.R_WB, st.omega)
+        w_ext = st.external_wrench if self.params.disturbance_compensation else None
+        wrench = self.trunk.desired_wrench(plan.trunk, st.com, st.com_vel, st.R_WB, st.omega, w_ext)
         shin_legs = self._loaded_shins(st, plan)
         g = st.gravity_joints if self.params.leg_gravity_compensation else np.zeros(12)
         shin = {}
@@ -248,6 +257,26 @@ class Controller:
         use = self.map_quality.use
         return None if use == "blind" else MapView(hm, use)
 
+    def _observe(self, s: Sensors, st: RobotState) -> np.ndarray:
+        """The disturbance observer's estimate (6,) at this trunk tick (Section VIII): the measured centroidal
+        momentum against gravity and the estimated GRFs, a swinging leg's (planner's last output) counted only
+        as far as its force says it touches (:func:`contact_weights`); held while a shin touches something or a
+        loaded leg's joint is at a limit (then its joint torques miss the load the shin or the stop takes)."""
+        obs, p = self.observer, self.params.observer
+        if st.shin_points is not None and not np.isnan(st.shin_points[:, 0]).all():
+            return obs.hold().copy()  # a shin's load is not in the torque-based GRFs: hold the estimate
+        if self.plan is None:
+            weights = None
+        else:
+            weights = contact_weights(st.grf, self.plan.normals, ~self.plan.stance, p.swing_force_ramp_n)
+        if st.J is not None and s.foot_force_in_world is None:  # torque-based GRFs: a joint stop's torque is unseen
+            margin = p.joint_limit_margin_rad
+            at_limit = ((st.q <= self._q_lower + margin) | (st.q >= self._q_upper - margin)).reshape(4, 3).any(axis=1)
+            if (at_limit & (weights > 0.0 if weights is not None else True)).any():
+                return obs.hold().copy()
+        h = obs.momentum(s.base_quat_xyzw, st.q, s.base_linvel_in_base, s.base_angvel_in_base, st.qd)
+        return obs.update(s.t, h, st.com, st.feet_pos, st.grf, weights, st.R_WB, st.omega).copy()
+
     def _loaded_shins(self, st: RobotState, plan: PlannerOutput) -> np.ndarray:
         """Legs whose shin touches something and may carry load (Section V-D); counts new shin contacts."""
         if st.shin_points is None or not self.params.shin_contacts:
@@ -307,7 +336,8 @@ def build_controller(
 
     params = params or ControllerParams()
     robot = robot or RobotModel()
+    limits = (robot.joint_lower, robot.joint_upper)
     planner = CrawlPlanner(
-        params, robot.hips_in_base, joint_limits=(robot.joint_lower, robot.joint_upper), foot_radius=robot.foot_radius
+        params, robot.hips_in_base, joint_limits=limits, foot_radius=robot.foot_radius, mass_kg=robot.mass
     )
     return Controller(robot, params, planner=planner, perception_mode=perception_mode, map_latency_s=map_latency_s)

@@ -46,6 +46,9 @@ class Experiment:
 
 
 # Imported after the classes above: each experiment module imports them from this (partly initialised) package.
+from quadcrawl.experiments import compensation as _compensation  # noqa: E402
+from quadcrawl.experiments import disturbance_bodies as _disturbance_bodies  # noqa: E402
+from quadcrawl.experiments import observer as _observer  # noqa: E402
 from quadcrawl.experiments import perception_quality as _perception_quality  # noqa: E402
 from quadcrawl.experiments import rescheduling as _rescheduling  # noqa: E402
 from quadcrawl.experiments import stairs as _stairs  # noqa: E402
@@ -58,6 +61,10 @@ EXPERIMENTS: dict[str, Experiment] = {
         _terrain_estimation.EXPERIMENT,
         _stairs.EXPERIMENT,
         _perception_quality.EXPERIMENT,
+        _observer.EXPERIMENT,
+        _compensation.EXPERIMENT,
+        _disturbance_bodies.WHEELBARROW,
+        _disturbance_bodies.PULL,
     )
 }
 
