@@ -273,7 +273,7 @@ class VisionParams(Schema, path="controller.vision"):
     )
     # the foot's radius and its lag behind the swing reference (3-6 cm measured on the ramp)
     clearance_dilation_m: float = param(
-        0.05, unit="m", ge=0.0, doc="ours: the slice's heights are the highest within this distance along the swing"
+        0.08, unit="m", ge=0.0, doc="ours: the slice's heights are the highest within this distance along the swing"
     )
     # 2 m/s: what the blind swing's rise peaks at (0.13 m apex at 0.125 s), so flat ground keeps its timing
     rise_speed_max_mps: float = param(
