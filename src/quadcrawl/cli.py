@@ -86,6 +86,12 @@ def _parser() -> argparse.ArgumentParser:
         help="simulated seconds to run (default: 20 for the fixed scenario, the whole run for --scenario)",
     )
     b.add_argument(
+        "--perception",
+        choices=["blind", "vision", "auto"],
+        default=None,
+        help="perception mode (default: the scenario's); with a map the bench shows its cost",
+    )
+    b.add_argument(
         "--scenario",
         default=None,
         help="measure this scenario instead of the fixed one ('flat'), e.g. 'stones' for movable stones",
@@ -166,7 +172,7 @@ def _cmd_bench(args) -> int:
 
     if args.duration is not None and args.duration <= 0:
         raise QuadcrawlError(f"--duration: {args.duration} must be > 0")
-    figures = run_bench(duration_s=args.duration, scenario=args.scenario)
+    figures = run_bench(duration_s=args.duration, scenario=args.scenario, perception_mode=args.perception)
     print(format_bench(figures))
     if args.json:
         print(json.dumps(figures))

@@ -266,8 +266,8 @@ class PerceptionQualityParams(Schema, path="controller.perception_quality"):
 
     window_touchdowns: int = param(8, ge=1, doc="touchdowns in the quality's RMS (two crawl cycles)")
     min_touchdowns: int = param(3, ge=1, doc="residuals needed before auto changes layer")
-    z_only_above_m: float = param(0.03, unit="m", gt=0.0, doc="RMS above which auto drops full to z_only")
-    blind_above_m: float = param(0.06, unit="m", gt=0.0, doc="RMS above which auto drops to blind")
+    z_only_above_m: float = param(0.035, unit="m", gt=0.0, doc="RMS above which auto drops full to z_only")
+    blind_above_m: float = param(0.045, unit="m", gt=0.0, doc="RMS above which auto drops to blind")
     hysteresis_m: float = param(0.01, unit="m", ge=0.0, doc="how far below a threshold the RMS must be to go back up")
     initial_use: str = param(
         "full", choices=("blind", "z_only", "full"), doc="auto's layer before the first residuals are in"

@@ -12,7 +12,10 @@ cost over all ticks, ``trunk_tick_us`` over the trunk ticks (250 Hz) and ``imped
 impedance-only ticks (1 kHz) alone, ``physics_step_us`` the physics step's, each {median, p99, max} [us];
 ``safe_stop`` null, or ``{t, signal, reason}`` when a sensor fault stopped the crawl (the controller's
 ``safe_stop``; then ``success`` is false); ``sensor_faults`` the faults the controller's checks saw (ridden
-through or not), the first :data:`MAX_FAULTS_LISTED`.
+through or not), the first :data:`MAX_FAULTS_LISTED`; ``perception`` null when blind, else {mode,
+map_error_rms_m, switches} (the controller's touchdown residuals of the map, auto's changes of layer); with a
+height map, ``height_map_scan_us`` {median, p99, max} per scan and ``height_map_share`` (the scans' wall time
+over the closed loop's).
 
 The log holds one sample per trunk tick: t, com, com_des, base_pos, rpy, tau, grf_des, grf_true, contacts,
 dist_force (see :data:`SERIES`).
@@ -46,7 +49,16 @@ SERIES = ("t", "com", "com_des", "base_pos", "rpy", "tau", "grf_des", "grf_true"
 # The metrics.json keys measured by the wall clock (they differ between two runs of the same scenario and seed);
 # every other key is a function of the scenario and its seed alone, bit for bit (docs/metrics.md).
 WALL_CLOCK_KEYS = frozenset(
-    {"wall_time_s", "realtime_factor", "controller_tick_us", "trunk_tick_us", "impedance_tick_us", "physics_step_us"}
+    {
+        "wall_time_s",
+        "realtime_factor",
+        "controller_tick_us",
+        "trunk_tick_us",
+        "impedance_tick_us",
+        "physics_step_us",
+        "height_map_scan_us",
+        "height_map_share",
+    }
 )
 
 
@@ -261,6 +273,10 @@ class MetricsRecorder(Observer):
             ],
             "warnings": warnings,
         }
+        if world.perception is not None:  # the map's cost: each scan, and its share of the closed loop's wall time
+            scanner = world.perception.scanner
+            metrics["height_map_scan_us"] = stats_us(scanner.scan_durations_s)
+            metrics["height_map_share"] = round(scanner.scan_s / wall, 4) if wall > 0 else None
         if scenario.disturbance:
             metrics["disturbance"] = {"force_rms_error_n": None, "torque_rms_error_nm": None}
         return metrics

@@ -70,6 +70,7 @@ class HeightMapScanner:
         self._fixed: np.ndarray | None = None  # (n, n) fixed terrain heights of the last grid (NaN: none)
         self._fixed_ij: tuple[int, int] | None = None  # world lattice index of that grid's cell [0, 0]
         self.scan_s = 0.0
+        self.scan_durations_s: list[float] = []  # [s] each scan's wall time
         self.scans = 0
         self.rays_cast = 0
 
@@ -155,7 +156,9 @@ class HeightMapScanner:
         heights = self._fixed_heights(data, ij0, n, xs, ys).copy()
         self._add_movable(data, heights, origin)
         out = HeightMap(res, origin, heights, t)
-        self.scan_s += time.perf_counter() - t0
+        dt = time.perf_counter() - t0
+        self.scan_s += dt
+        self.scan_durations_s.append(dt)
         self.scans += 1
         return out
 

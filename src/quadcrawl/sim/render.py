@@ -15,6 +15,7 @@ import numpy as np
 
 from quadcrawl.errors import QuadcrawlError
 from quadcrawl.sim.loop import ClosedLoop, Observer
+from quadcrawl.sim.render_perception import draw_height_map
 
 __all__ = ["VIDEO_FPS", "FollowRenderer", "PassiveViewer", "VideoRecorder", "write_video"]
 
@@ -40,6 +41,7 @@ class FollowRenderer:
         """The current frame (H, W, 3) uint8. Shadows and reflections are off: on a CPU (software EGL) they
         cost ~3x the rest of the frame (measured: 169 ms against 52 ms at 640x480)."""
         self._r.update_scene(self.world.data, camera=self.camera)
+        draw_height_map(self._r.scene, self.world)  # what the planner sees (render_perception.py)
         self._r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         self._r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         return self._r.render().copy()
