@@ -93,3 +93,21 @@ def test_auto_drops_an_offset_map():
     assert ctrl.map_quality.use == "blind" and ctrl.map_quality.switches == 1
     assert ctrl.map_quality.rms_all_m == pytest.approx(0.08, abs=0.01)
     assert not fall.fell
+
+
+def test_a_degraded_map_run_is_bit_identical_when_repeated():
+    from quadcrawl.sim.metrics import without_wall_clock
+
+    data = _flat(3.0)
+    data["perception"] = {
+        "mode": "auto",
+        "noise_std_m": 0.01,
+        "drift_m_per_step": 0.01,
+        "xy_drift_m_per_step": 0.005,
+        "dropout": 0.1,
+        "latency_s": 0.1,
+    }
+    data["terrain"] = [{"type": "stones", "x": 0.3, "length": 1.0, "width": 1.0, "count": 20, "diameter": [0.03, 0.06]}]
+    runs = [run_scenario(parse_scenario(data, "test"), RunOptions(write_log=False)).metrics for _ in range(2)]
+    assert runs[0]["perception"]["map_error_rms_m"] is not None
+    assert without_wall_clock(runs[0]) == without_wall_clock(runs[1])
