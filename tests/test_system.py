@@ -26,7 +26,8 @@ METRIC_KEYS = {
 }  # fmt: skip
 # no goal; no shin sensors (reflexes.shin is null then)
 NULLABLE = {"goal_reached", "time_to_goal_s", "reflexes.step", "reflexes.height", "reflexes.shin", "safe_stop"}
-NULLABLE |= {"perception"}  # null when blind
+NULLABLE |= {"perception", "height_map_wall_share"}  # null when blind
+NULLABLE |= {f"height_map_scan_us.{k}" for k in ("median", "p99", "max")}
 
 
 def _numbers(d: dict, prefix: str = ""):

@@ -26,7 +26,7 @@ def run_bench(
     """Run the bench scenario for ``duration_s`` (default 20 s) or ``scenario`` (a built-in name or a TOML
     path; default: its whole run, to its goal or its duration) once and return its figures (times in
     microseconds). ``perception_mode`` overrides the scenario's; with a height map the figures add its
-    scans' cost (``height_map_scan_us``) and their share of the closed loop's wall time (``height_map_share``)."""
+    scans' cost (``height_map_scan_us``) and their share of the closed loop's wall time (``height_map_wall_share``)."""
     scn = load_scenario(scenario or BENCH_SCENARIO)
     if duration_s is not None or scenario is None:
         scn = apply_overrides(scn, duration_s=BENCH_DURATION_S if duration_s is None else duration_s)
@@ -43,7 +43,7 @@ def run_bench(
         "realtime_factor": m["realtime_factor"],
         "perception": scn.perception.mode,
         "height_map_scan_us": m.get("height_map_scan_us"),
-        "height_map_share": m.get("height_map_share"),
+        "height_map_wall_share": m.get("height_map_wall_share"),
         "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
         "python": platform.python_version(),
     }
@@ -65,8 +65,8 @@ def format_bench(f: dict[str, Any]) -> str:
         row("  impedance tick (1 kHz)", "impedance_tick_us"),
         row("physics step", "physics_step_us"),
     ]
-    if f.get("height_map_scan_us"):
-        share = f.get("height_map_share")
+    if (f.get("height_map_scan_us") or {}).get("median") is not None:
+        share = f.get("height_map_wall_share")
         lines.append(row("height map scan", "height_map_scan_us"))
         lines.append(
             f"  height map                 {100 * share:.1f} % of the closed loop" if share is not None else ""

@@ -13,9 +13,9 @@ impedance-only ticks (1 kHz) alone, ``physics_step_us`` the physics step's, each
 ``safe_stop`` null, or ``{t, signal, reason}`` when a sensor fault stopped the crawl (the controller's
 ``safe_stop``; then ``success`` is false); ``sensor_faults`` the faults the controller's checks saw (ridden
 through or not), the first :data:`MAX_FAULTS_LISTED`; ``perception`` null when blind, else {mode,
-map_error_rms_m, switches} (the controller's touchdown residuals of the map, auto's changes of layer); with a
-height map, ``height_map_scan_us`` {median, p99, max} per scan and ``height_map_share`` (the scans' wall time
-over the closed loop's).
+map_error_rms_m, switches} (the controller's touchdown residuals of the map, auto's changes of layer);
+``height_map_scan_us`` {median, p99, max} per scan and ``height_map_wall_share`` (the scans' wall time over the
+closed loop's), null values without a height map.
 
 The log holds one sample per trunk tick: t, com, com_des, base_pos, rpy, tau, grf_des, grf_true, contacts,
 dist_force (see :data:`SERIES`).
@@ -57,7 +57,7 @@ WALL_CLOCK_KEYS = frozenset(
         "impedance_tick_us",
         "physics_step_us",
         "height_map_scan_us",
-        "height_map_share",
+        "height_map_wall_share",
     }
 )
 
@@ -273,10 +273,10 @@ class MetricsRecorder(Observer):
             ],
             "warnings": warnings,
         }
-        if world.perception is not None:  # the map's cost: each scan, and its share of the closed loop's wall time
-            scanner = world.perception.scanner
-            metrics["height_map_scan_us"] = stats_us(scanner.scan_durations_s)
-            metrics["height_map_share"] = round(scanner.scan_s / wall, 4) if wall > 0 else None
+        # the map's cost: each scan, and its share of the closed loop's wall time (null values without a map)
+        scanner = world.perception.scanner if world.perception is not None else None
+        metrics["height_map_scan_us"] = stats_us(scanner.scan_durations_s if scanner is not None else [])
+        metrics["height_map_wall_share"] = round(scanner.scan_s / wall, 4) if scanner is not None and wall > 0 else None
         if scenario.disturbance:
             metrics["disturbance"] = {"force_rms_error_n": None, "torque_rms_error_nm": None}
         return metrics
