@@ -38,7 +38,7 @@ class _Views(Observer):
 def _run(data: dict):
     scenario = parse_scenario(data, "test")
     p = scenario.perception
-    ctrl = build_controller(scenario.controller_params, perception_mode=p.mode, map_latency_s=p.latency_s)
+    ctrl = build_controller(scenario.controller_params, perception_mode=p.mode, map_latency_s=p.map_age_s)
     world = World(scenario, ctrl.posture, robot=ctrl.robot)
     views, fall = _Views(), FallCheck()
     ClosedLoop(world, ctrl, scenario_commands(scenario)).run(scenario.duration_s, [views, fall])
@@ -61,7 +61,7 @@ def test_a_frozen_map_goes_stale_and_the_planner_steps_blind_until_it_updates():
     assert not fall.fell
     t, got = views[:, 0], views[:, 1].astype(bool)
     assert got[(t > 0.05) & (t < 2.0)].all()  # a fresh map from the first scan on
-    # frozen at t = 2 with the scan of t = 2.0 (or 1.9): stale once older than the 0.5 s timeout
+    # frozen at t = 2 with the scan of t = 1.9: stale once older than 0.1 s (a scan period) + the 0.5 s timeout
     assert got[(t > 2.0) & (t < 2.4)].all()
     assert not got[(t > 2.51) & (t < 4.0)].any()
     assert got[t > 4.01].all()  # the fault over: the next delivered map is fresh

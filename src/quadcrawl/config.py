@@ -261,8 +261,16 @@ class PerceptionQualityParams(Schema, path="controller.perception_quality"):
     at the foot is compared with the haptic touchdown height (the foot's estimated z less its radius); the RMS
     of the last ``window_touchdowns`` residuals picks the layer: full (eqs. 14-16) below ``z_only_above_m``,
     z_only (eq. 14) below ``blind_above_m``, blind (IV-A) above; a layer is left for a better one only once the
-    RMS is ``hysteresis_m`` below the threshold. A map older than its expected latency plus
-    ``map_timeout_s`` is stale and not used (blind), whatever the mode."""
+    RMS is ``hysteresis_m`` below the threshold. A map older than its latency and a scan period plus
+    ``map_timeout_s`` is stale and not used (blind), whatever the mode.
+
+    The thresholds come from runs with a perfect map (vision, the planner not yet using it): the residuals'
+    RMS over the run was 1.0 cm on ``template`` (121 touchdowns) and 1.3 cm on ``stones`` (47), their largest
+    RMS over 8 touchdowns 2.6 cm and 2.35 cm (a foot on a stone's flank, where the 4 cm cell holds the ground
+    or the top); 3.5 cm keeps a perfect map on full use with a centimetre of margin. A map 5 cm off (offset)
+    gives 5.3-5.4 cm and goes blind at once (4.5 cm): with an error the size of the terrain's features the
+    map's footholds are no better than the blind plane and haptic search. With a drift of 1 cm per touchdown
+    auto went full -> z_only -> blind on ``stones``."""
 
     window_touchdowns: int = param(8, ge=1, doc="touchdowns in the quality's RMS (two crawl cycles)")
     min_touchdowns: int = param(3, ge=1, doc="residuals needed before auto changes layer")
@@ -273,7 +281,7 @@ class PerceptionQualityParams(Schema, path="controller.perception_quality"):
         "full", choices=("blind", "z_only", "full"), doc="auto's layer before the first residuals are in"
     )
     map_timeout_s: float = param(
-        0.5, unit="s", gt=0.0, doc="a map older than its latency plus this is stale: not used (blind)"
+        0.5, unit="s", gt=0.0, doc="a map older than its latency and a scan period plus this is stale (blind)"
     )
 
     def __post_init__(self) -> None:

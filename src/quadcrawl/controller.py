@@ -77,7 +77,7 @@ class Controller:
     stop began).
 
     ``perception_mode`` (blind | vision | auto) says how the height map is used, ``map_latency_s`` [s] how old
-    the perception system's maps are expected to be (a map older than that plus
+    a healthy map of the perception system can be (its latency plus a scan period; a map older than that plus
     ``perception_quality.map_timeout_s`` is stale). ``map_quality`` measures the map at every touchdown
     (vision and auto); ``map_view`` is the view the planner got at the last trunk tick (None: blind);
     ``stale_map_ticks`` counts the trunk ticks that had a map but could not use it (stale or empty).

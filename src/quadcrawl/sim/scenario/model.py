@@ -149,6 +149,11 @@ class Perception(_Table, path="perception"):
             )
 
     @property
+    def map_age_s(self) -> float:
+        """[s] how old a healthy map can be when it is read: the latency plus one scan period."""
+        return self.latency_s + 1.0 / self.rate_hz
+
+    @property
     def degradation_keys_set(self) -> tuple[str, ...]:
         """The degradation keys that differ from their no-effect defaults."""
         names = ("noise_std_m", "drift_m_per_step", "xy_drift_m_per_step", "offset_m", "dropout", "latency_s")
