@@ -273,10 +273,11 @@ class MetricsRecorder(Observer):
             ],
             "warnings": warnings,
         }
-        # the map's cost: each scan, and its share of the closed loop's wall time (null values without a map)
-        scanner = world.perception.scanner if world.perception is not None else None
-        metrics["height_map_scan_us"] = stats_us(scanner.scan_durations_s if scanner is not None else [])
-        metrics["height_map_wall_share"] = round(scanner.scan_s / wall, 4) if scanner is not None and wall > 0 else None
+        # the map's cost: each scan (degradation included), and the perception system's share of the closed
+        # loop's wall time (null values without a map)
+        ps = world.perception
+        metrics["height_map_scan_us"] = stats_us(ps.scan_durations_s if ps is not None else [])
+        metrics["height_map_wall_share"] = round(ps.cost_s / wall, 4) if ps is not None and wall > 0 else None
         if scenario.disturbance:
             metrics["disturbance"] = {"force_rms_error_n": None, "torque_rms_error_nm": None}
         return metrics

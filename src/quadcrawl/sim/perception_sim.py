@@ -194,7 +194,9 @@ class PerceptionSim:
     """The perception system of a scenario (its ``perception`` table): scans at ``rate_hz``, degrades and
     delays. Call :meth:`update` with the world's state at every full sensor reading; it returns the map the
     controller gets then (None before the first delivered scan). ``true_map`` is the last scan undegraded
-    (for metrics and the video), ``delivered`` the last map returned."""
+    (for metrics and the video), ``delivered`` the last map returned. The map's cost: ``scan_durations_s``
+    [s] each scan's wall time, degradation included, and ``cost_s`` [s] the wall time of every update (the
+    touchdown counting and the delay buffer on the ticks between scans too)."""
 
     def __init__(self, model: mujoco.MjModel, perception, seed: np.random.SeedSequence | int = 0) -> None:
         p = perception
@@ -223,16 +225,14 @@ class PerceptionSim:
         self._next_scan_t = 0.0
         self.true_map: HeightMap | None = None
         self.delivered: HeightMap | None = None
-
-    @property
-    def cost_s(self) -> float:
-        """[s] wall time spent scanning so far."""
-        return self.scanner.scan_s
+        self.cost_s = 0.0
+        self.scan_durations_s: list[float] = []
 
     def update(
         self, data: mujoco.MjData, t: float, base_xy: np.ndarray, foot_force_in_world: np.ndarray
     ) -> HeightMap | None:
         """The map delivered at time ``t`` [s]; scans when a scan is due (every 1 / rate_hz)."""
+        t0 = time.perf_counter()
         new = self.touchdowns.update(foot_force_in_world)
         if new:
             self.degradation.on_touchdown(new)
@@ -241,5 +241,7 @@ class PerceptionSim:
             self.delay.push(self.degradation.apply(self.true_map))
             k = int(np.floor((t + _EPS_T) * self.rate_hz)) + 1  # the next multiple of the period
             self._next_scan_t = k / self.rate_hz
+            self.scan_durations_s.append(time.perf_counter() - t0)
         self.delivered = self.delay.latest(t)
+        self.cost_s += time.perf_counter() - t0
         return self.delivered
