@@ -100,3 +100,12 @@ def test_slice_samples_evenly_including_both_ends():
     s2 = m.slice(np.array([0.8, 0.0]), np.array([1.5, 0.0]), 8)  # runs off the grid
     # cells span x in [-1.0, 0.96] (50 cells, the centre cell 25 at x = 0): covered up to x = 0.98
     assert np.all(np.isfinite(s2[:2])) and np.all(np.isnan(s2[2:]))
+
+
+def test_map_view_names_its_use():
+    from quadcrawl.interface import MapView
+
+    m = HeightMap(0.04, np.zeros(2), np.zeros((3, 3)))
+    assert MapView(m, "z_only").use == "z_only" and MapView(m, "full").height_map is m
+    with pytest.raises(ValueError, match="MapView.use"):
+        MapView(m, "blind")  # blind is no MapView at all (None)

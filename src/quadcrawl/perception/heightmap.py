@@ -31,9 +31,9 @@ def grid_origin(centre_xy: np.ndarray, size_m: float, resolution: float) -> tupl
     return snapped - (n // 2) * resolution, n
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class HeightMap:
-    """One scan of the terrain's elevation.
+    """One scan of the terrain's elevation (compared by identity: a map is one scan, its arrays read-only).
 
     Attributes:
         resolution: cell side [m].
