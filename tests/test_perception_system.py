@@ -38,7 +38,7 @@ class _Views(Observer):
 def _run(data: dict):
     scenario = parse_scenario(data, "test")
     p = scenario.perception
-    ctrl = build_controller(scenario.controller_params, perception_mode=p.mode, map_latency_s=p.map_age_s)
+    ctrl = build_controller(scenario.controller_params, perception_mode=p.mode, map_age_s=p.map_age_s)
     world = World(scenario, ctrl.posture, robot=ctrl.robot)
     views, fall = _Views(), FallCheck()
     ClosedLoop(world, ctrl, scenario_commands(scenario)).run(scenario.duration_s, [views, fall])

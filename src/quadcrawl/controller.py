@@ -76,7 +76,7 @@ class Controller:
     None, or the fault that stopped the crawl (signal, reason, and ``t_start``; ``safe_stop_t`` [s] when the
     stop began).
 
-    ``perception_mode`` (blind | vision | auto) says how the height map is used, ``map_latency_s`` [s] how old
+    ``perception_mode`` (blind | vision | auto) says how the height map is used, ``map_age_s`` [s] how old
     a healthy map of the perception system can be (its latency plus a scan period; a map older than that plus
     ``perception_quality.map_timeout_s`` is stale). ``map_quality`` measures the map at every touchdown
     (vision and auto); ``map_view`` is the view the planner got at the last trunk tick (None: blind);
@@ -89,14 +89,14 @@ class Controller:
         params: ControllerParams | None = None,
         planner: Planner | None = None,
         perception_mode: str = "blind",
-        map_latency_s: float = 0.0,
+        map_age_s: float = 0.0,
     ) -> None:
         if perception_mode not in PERCEPTION_MODES:
             raise ValueError(f"perception_mode: {perception_mode!r} must be one of {PERCEPTION_MODES}")
         self.robot = robot
         self.params = p = params or ControllerParams()
         self.perception_mode = perception_mode
-        self.map_latency_s = float(map_latency_s)
+        self.map_age_s = float(map_age_s)
         self.map_quality = MapQuality(p.perception_quality)
         self.planner: Planner = planner or StandPlanner()
         self.posture = np.array([*p.posture_front, *p.posture_front, *p.posture_hind, *p.posture_hind])
@@ -220,7 +220,7 @@ class Controller:
         hm = s.height_map
         if hm is None:
             return None
-        if s.t - hm.t > self.map_latency_s + self.params.perception_quality.map_timeout_s:
+        if s.t - hm.t > self.map_age_s + self.params.perception_quality.map_timeout_s:
             self.stale_map_ticks += 1
             return None
         if hm is not self._map_checked:
@@ -297,15 +297,15 @@ def build_controller(
     params: ControllerParams | None = None,
     robot: RobotModel | None = None,
     perception_mode: str = "blind",
-    map_latency_s: float = 0.0,
+    map_age_s: float = 0.0,
 ) -> Controller:
     """The crawl controller (Sections III-V) for ``robot`` (default: HyQ from example-robot-data) with
     ``params`` (default: :class:`ControllerParams`'s), using the height map as ``perception_mode`` says
-    (blind | vision | auto; ``map_latency_s`` [s]: the maps' expected age). Step it with
+    (blind | vision | auto; ``map_age_s`` [s]: how old a healthy map can be). Step it with
     ``step(readings, command)``."""
     from quadcrawl.planning.crawl import CrawlPlanner
 
     params = params or ControllerParams()
     robot = robot or RobotModel()
     planner = CrawlPlanner(params, robot.hips_in_base, joint_limits=(robot.joint_lower, robot.joint_upper))
-    return Controller(robot, params, planner=planner, perception_mode=perception_mode, map_latency_s=map_latency_s)
+    return Controller(robot, params, planner=planner, perception_mode=perception_mode, map_age_s=map_age_s)

@@ -52,7 +52,7 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)  # fail before simulating, not after
     perception = scenario.perception
-    ctrl = build_controller(params, perception_mode=perception.mode, map_latency_s=perception.map_age_s)
+    ctrl = build_controller(params, perception_mode=perception.mode, map_age_s=perception.map_age_s)
     world = World(scenario, ctrl.posture, robot=ctrl.robot)
     fall, goal = FallCheck(), GoalCheck(scenario.goal.x_m)
     recorder = MetricsRecorder(scenario, fall, goal)
