@@ -117,9 +117,10 @@ class PassiveViewer(Observer):
         if now >= self._next_sync:
             if not viewer.is_running():
                 return "viewer closed"
-            with viewer.lock():  # the map the planner sees, as in the video (render_perception.py)
-                viewer.user_scn.ngeom = 0
-                draw_height_map(viewer.user_scn, loop.world)
+            if loop.world.perception is not None:  # the map the planner sees, as in the video
+                with viewer.lock():
+                    viewer.user_scn.ngeom = 0
+                    draw_height_map(viewer.user_scn, loop.world)
             viewer.sync()
             self._next_sync = now + 1.0 / VIEWER_FPS
         return None
