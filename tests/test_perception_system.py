@@ -38,7 +38,7 @@ class _Views(Observer):
 def _run(data: dict):
     scenario = parse_scenario(data, "test")
     p = scenario.perception
-    ctrl = build_controller(scenario.controller_params, perception_mode=p.mode, map_latency_s=p.latency_s)
+    ctrl = build_controller(scenario.controller_params, perception_mode=p.mode, map_age_s=p.map_age_s)
     world = World(scenario, ctrl.posture, robot=ctrl.robot)
     views, fall = _Views(), FallCheck()
     ClosedLoop(world, ctrl, scenario_commands(scenario)).run(scenario.duration_s, [views, fall])
@@ -61,7 +61,7 @@ def test_a_frozen_map_goes_stale_and_the_planner_steps_blind_until_it_updates():
     assert not fall.fell
     t, got = views[:, 0], views[:, 1].astype(bool)
     assert got[(t > 0.05) & (t < 2.0)].all()  # a fresh map from the first scan on
-    # frozen at t = 2 with the scan of t = 2.0 (or 1.9): stale once older than the 0.5 s timeout
+    # frozen at t = 2 with the scan of t = 1.9: stale once older than 0.1 s (a scan period) + the 0.5 s timeout
     assert got[(t > 2.0) & (t < 2.4)].all()
     assert not got[(t > 2.51) & (t < 4.0)].any()
     assert got[t > 4.01].all()  # the fault over: the next delivered map is fresh
@@ -93,3 +93,21 @@ def test_auto_drops_an_offset_map():
     assert ctrl.map_quality.use == "blind" and ctrl.map_quality.switches == 1
     assert ctrl.map_quality.rms_all_m == pytest.approx(0.08, abs=0.01)
     assert not fall.fell
+
+
+def test_a_degraded_map_run_is_bit_identical_when_repeated():
+    from quadcrawl.sim.metrics import without_wall_clock
+
+    data = _flat(3.0)
+    data["perception"] = {
+        "mode": "auto",
+        "noise_std_m": 0.01,
+        "drift_m_per_step": 0.01,
+        "xy_drift_m_per_step": 0.005,
+        "dropout": 0.1,
+        "latency_s": 0.1,
+    }
+    data["terrain"] = [{"type": "stones", "x": 0.3, "length": 1.0, "width": 1.0, "count": 20, "diameter": [0.03, 0.06]}]
+    runs = [run_scenario(parse_scenario(data, "test"), RunOptions(write_log=False)).metrics for _ in range(2)]
+    assert runs[0]["perception"]["map_error_rms_m"] is not None
+    assert without_wall_clock(runs[0]) == without_wall_clock(runs[1])

@@ -182,9 +182,7 @@ def run_stairs(course: StairsCourse, perception: str, stair_mode: str, seed: int
 
     scn = course.scenario(perception, stair_mode, seed, extra=extra)
     p = scn.perception
-    ctrl = build_controller(
-        ControllerParams.from_table(scn.controller), perception_mode=p.mode, map_latency_s=p.latency_s
-    )
+    ctrl = build_controller(ControllerParams.from_table(scn.controller), perception_mode=p.mode, map_age_s=p.map_age_s)
     world = World(scn, ctrl.posture, robot=ctrl.robot)
     fall, goal = FallCheck(), GoalCheck(scn.goal.x_m)
     rec = MetricsRecorder(scn, fall, goal)

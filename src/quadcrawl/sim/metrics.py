@@ -12,7 +12,10 @@ cost over all ticks, ``trunk_tick_us`` over the trunk ticks (250 Hz) and ``imped
 impedance-only ticks (1 kHz) alone, ``physics_step_us`` the physics step's, each {median, p99, max} [us];
 ``safe_stop`` null, or ``{t, signal, reason}`` when a sensor fault stopped the crawl (the controller's
 ``safe_stop``; then ``success`` is false); ``sensor_faults`` the faults the controller's checks saw (ridden
-through or not), the first :data:`MAX_FAULTS_LISTED`.
+through or not), the first :data:`MAX_FAULTS_LISTED`; ``perception`` null when blind, else {mode,
+map_error_rms_m, switches} (the controller's touchdown residuals of the map, auto's changes of layer);
+``height_map_scan_us`` {median, p99, max} per scan and ``height_map_wall_share`` (the scans' wall time over the
+closed loop's), null values without a height map.
 
 The log holds one sample per trunk tick: t, com, com_des, base_pos, rpy, tau, grf_des, grf_true, contacts,
 dist_force, and the external wrench at the CoM (force, torque; world): wrench_true (the disturbances' truth) and
@@ -54,7 +57,16 @@ SERIES = (
 # The metrics.json keys measured by the wall clock (they differ between two runs of the same scenario and seed);
 # every other key is a function of the scenario and its seed alone, bit for bit (docs/metrics.md).
 WALL_CLOCK_KEYS = frozenset(
-    {"wall_time_s", "realtime_factor", "controller_tick_us", "trunk_tick_us", "impedance_tick_us", "physics_step_us"}
+    {
+        "wall_time_s",
+        "realtime_factor",
+        "controller_tick_us",
+        "trunk_tick_us",
+        "impedance_tick_us",
+        "physics_step_us",
+        "height_map_scan_us",
+        "height_map_wall_share",
+    }
 )
 
 
@@ -273,6 +285,11 @@ class MetricsRecorder(Observer):
             ],
             "warnings": warnings,
         }
+        # the map's cost: each scan (degradation included), and the perception system's share of the closed
+        # loop's wall time (null values without a map)
+        ps = world.perception
+        metrics["height_map_scan_us"] = stats_us(ps.scan_durations_s if ps is not None else [])
+        metrics["height_map_wall_share"] = round(ps.cost_s / wall, 4) if ps is not None and wall > 0 else None
         if scenario.disturbance:
             metrics["disturbance"] = disturbance_errors(self.series["wrench_est"], self.series["wrench_true"])
         return metrics

@@ -16,6 +16,7 @@ import numpy as np
 from quadcrawl.errors import QuadcrawlError
 from quadcrawl.sim.loop import ClosedLoop, Observer
 from quadcrawl.sim.render_forces import draw_forces
+from quadcrawl.sim.render_perception import draw_height_map
 
 __all__ = ["VIDEO_FPS", "FollowRenderer", "PassiveViewer", "VideoRecorder", "write_video"]
 
@@ -42,6 +43,7 @@ class FollowRenderer:
         external force, ZMP: :mod:`quadcrawl.sim.render_forces`). Shadows and reflections are off: on a CPU
         (software EGL) they cost ~3x the rest of the frame (measured: 169 ms against 52 ms at 640x480)."""
         self._r.update_scene(self.world.data, camera=self.camera)
+        draw_height_map(self._r.scene, self.world)  # what the planner sees (render_perception.py)
         self._r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         self._r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         if loop is not None:
@@ -119,6 +121,10 @@ class PassiveViewer(Observer):
         if now >= self._next_sync:
             if not viewer.is_running():
                 return "viewer closed"
+            if loop.world.perception is not None:  # the map the planner sees, as in the video
+                with viewer.lock():
+                    viewer.user_scn.ngeom = 0
+                    draw_height_map(viewer.user_scn, loop.world)
             viewer.sync()
             self._next_sync = now + 1.0 / VIEWER_FPS
         return None
