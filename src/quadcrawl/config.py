@@ -23,6 +23,7 @@ __all__ = [
     "ControllerParams",
     "DisturbanceObserverParams",
     "HeightReflexParams",
+    "PerceptionQualityParams",
     "RENAMED_KEYS",
     "SIM_DT",
     "SlipParams",
@@ -31,6 +32,7 @@ __all__ = [
     "SteppingParams",
     "TerrainParams",
     "TouchdownParams",
+    "VisionParams",
     "canonical_key",
     "canonical_table",
 ]
@@ -255,6 +257,96 @@ class SlipParams(Schema, path="controller.slip"):
 
 
 @dataclass(frozen=True)
+class VisionParams(Schema, path="controller.vision"):
+    """Vision-based stepping (Section IV-B), clearance optimisation (IV-C) and the stair mode (VII-B): what the
+    planner does with a height map. Defaults are ours (the paper gives no numbers)."""
+
+    normal_radius_m: float = param(
+        0.08, unit="m", gt=0.0, doc="radius of the map's plane fit that gives the terrain normal n_r (IV-B)"
+    )
+    clearance_samples: int = param(30, ge=2, doc="N, points of the map slice along the swing (eq. 16)")
+    clearance_margin_m: float = param(
+        0.05, unit="m", ge=0.0, doc="safety margin added to the largest perpendicular asperity (eq. 16)"
+    )
+    step_height_max_m: float = param(
+        0.22, unit="m", gt=0.0, doc="largest step height the clearance optimisation may ask for"
+    )
+    # the foot's radius and its lag behind the swing reference (3-6 cm measured on the ramp)
+    clearance_dilation_m: float = param(
+        0.08, unit="m", ge=0.0, doc="ours: the slice's heights are the highest within this distance along the swing"
+    )
+    # 2 m/s: what the blind swing's rise peaks at (0.13 m apex at 0.125 s), so flat ground keeps its timing
+    rise_speed_max_mps: float = param(
+        2.0, unit="m/s", gt=0.0, doc="ours: a full-vision swing lasts long enough that its rise peaks below this"
+    )
+    # stair mode (VII-B)
+    resequence_tol_m: float = param(
+        0.05, unit="m", gt=0.0, doc="feet of a pair more than this apart in height stand on different steps"
+    )
+    edge_margin_m: float = param(
+        0.10, unit="m", ge=0.0, doc="conservative stepping: level ground this far before and after a foothold"
+    )
+    stair_pitch_fraction: float = param(
+        0.5, ge=0.0, le=1.0, doc="ours: in stair mode the trunk pitches by this share of the terrain plane's pitch"
+    )
+    # template-vision seeds 0-2: 56, 94, 69 shin contacts with it, 80, 135, 136 without (blind: 90, 122, 88)
+    conservative_everywhere: bool = param(
+        True, doc="ours: conservative stepping with every full map (the paper: in stair mode only)"
+    )
+    edge_shift_max_m: float = param(
+        0.14, unit="m", ge=0.0, doc="conservative stepping: largest shift of a foothold along the swing plane"
+    )
+    flat_tol_m: float = param(0.025, unit="m", gt=0.0, doc="level: heights within this spread (treads, footholds)")
+    stair_min_rise_m: float = param(0.06, unit="m", gt=0.0, doc="stair detector: lowest riser")
+    stair_max_rise_m: float = param(0.25, unit="m", gt=0.0, doc="stair detector: highest riser")
+    stair_min_tread_m: float = param(0.2, unit="m", gt=0.0, doc="stair detector: shortest tread")
+    stair_max_tread_m: float = param(1.0, unit="m", gt=0.0, doc="stair detector: longest tread")
+
+
+@dataclass(frozen=True)
+class PerceptionQualityParams(Schema, path="controller.perception_quality"):
+    """How the controller judges the height map and chooses its use (perception.mode = auto; ours, beyond the
+    paper's "in multiple ways, according to the quality of the 3D map"). At every touchdown the map's height
+    at the foot is compared with the haptic touchdown height (the foot's estimated z less its radius); the RMS
+    of the last ``window_touchdowns`` residuals picks the layer: full (eqs. 14-16) below ``z_only_above_m``,
+    z_only (eq. 14) below ``blind_above_m``, blind (IV-A) above; a layer is left for a better one only once the
+    RMS is ``hysteresis_m`` below the threshold. A map older than its latency and a scan period plus
+    ``map_timeout_s`` is stale and not used (blind), whatever the mode.
+
+    The thresholds come from runs with a perfect map (vision, the planner not yet using it): the residuals'
+    RMS over the run was 1.0 cm on ``template`` (121 touchdowns) and 1.3 cm on ``stones`` (47), their largest
+    RMS over 8 touchdowns 2.6 cm and 2.35 cm (a foot on a stone's flank, where the 4 cm cell holds the ground
+    or the top); 3.5 cm keeps a perfect map on full use with a centimetre of margin. A map 5 cm off (offset)
+    gives 5.3-5.4 cm and goes blind at once (4.5 cm): with an error the size of the terrain's features the
+    map's footholds are no better than the blind plane and haptic search. With a drift of 1 cm per touchdown
+    auto went full -> z_only -> blind on ``stones``."""
+
+    window_touchdowns: int = param(8, ge=1, doc="touchdowns in the quality's RMS (two crawl cycles)")
+    min_touchdowns: int = param(3, ge=1, doc="residuals needed before auto changes layer")
+    z_only_above_m: float = param(0.035, unit="m", gt=0.0, doc="RMS above which auto drops full to z_only")
+    blind_above_m: float = param(0.045, unit="m", gt=0.0, doc="RMS above which auto drops to blind")
+    hysteresis_m: float = param(0.01, unit="m", ge=0.0, doc="how far below a threshold the RMS must be to go back up")
+    initial_use: str = param(
+        "full", choices=("blind", "z_only", "full"), doc="auto's layer before the first residuals are in"
+    )
+    map_timeout_s: float = param(
+        0.5, unit="s", gt=0.0, doc="a map older than its latency and a scan period plus this is stale (blind)"
+    )
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.blind_above_m <= self.z_only_above_m:
+            self.fail(
+                "blind_above_m",
+                f"must exceed z_only_above_m ({self.z_only_above_m:g}), got {self.blind_above_m:g}",
+            )
+        if self.hysteresis_m >= self.z_only_above_m:
+            self.fail(
+                "hysteresis_m", f"must be below z_only_above_m ({self.z_only_above_m:g}), got {self.hysteresis_m:g}"
+            )
+
+
+@dataclass(frozen=True)
 class DisturbanceObserverParams(Schema, path="controller.observer"):
     """Momentum-based disturbance observer (Section VIII, eqs. 32-36): the external wrench at the CoM."""
 
@@ -364,6 +456,14 @@ class ControllerParams(Schema, path="controller"):
     fault_timeout_s: float = param(
         0.02, unit="s", gt=0.0, doc="a sensor fault shorter than this is ridden through; a longer one: safe stop"
     )
+    # auto by default: a run with a full-vision map climbs stairs in stair mode without being told; a blind run
+    # (or a map the controller uses for eq. 14 only) never enters it; "on" needs a map (a blind scenario: error)
+    stair_mode: str = param(
+        "auto",
+        choices=("off", "on", "auto"),
+        doc="stair locomotion mode (VII-B) on top of vision stepping: auto = stairs detected from the map; "
+        "needs perception vision or auto",
+    )
     # -- external disturbances (Section VIII) --
     disturbance_compensation: bool = param(
         True, doc="W_d = W_vm + W_g - W_ext: the trunk controller takes the observer's estimate off (eq. 37)"
@@ -384,6 +484,13 @@ class ControllerParams(Schema, path="controller"):
     step_reflex: StepReflexParams = param(StepReflexParams(), doc="step reflex (Section V-C)")
     height_reflex: HeightReflexParams = param(HeightReflexParams(), doc="height reflex (Section V-B)")
     slip: SlipParams = param(SlipParams(), doc="slip detection (Section V-A)")
+    vision: VisionParams = param(
+        VisionParams(), doc="vision stepping, clearance optimisation, stair mode (IV-B, IV-C, VII-B)"
+    )
+    # -- perception --
+    perception_quality: PerceptionQualityParams = param(
+        PerceptionQualityParams(), doc="map quality and the choice of its use (perception.mode = auto)"
+    )
     observer: DisturbanceObserverParams = param(DisturbanceObserverParams(), doc="disturbance observer (Section VIII)")
 
     def __post_init__(self) -> None:

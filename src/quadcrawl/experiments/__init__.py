@@ -49,7 +49,9 @@ class Experiment:
 from quadcrawl.experiments import compensation as _compensation  # noqa: E402
 from quadcrawl.experiments import disturbance_bodies as _disturbance_bodies  # noqa: E402
 from quadcrawl.experiments import observer as _observer  # noqa: E402
+from quadcrawl.experiments import perception_quality as _perception_quality  # noqa: E402
 from quadcrawl.experiments import rescheduling as _rescheduling  # noqa: E402
+from quadcrawl.experiments import stairs as _stairs  # noqa: E402
 from quadcrawl.experiments import terrain_estimation as _terrain_estimation  # noqa: E402
 
 EXPERIMENTS: dict[str, Experiment] = {
@@ -57,6 +59,8 @@ EXPERIMENTS: dict[str, Experiment] = {
     for e in (
         _rescheduling.EXPERIMENT,
         _terrain_estimation.EXPERIMENT,
+        _stairs.EXPERIMENT,
+        _perception_quality.EXPERIMENT,
         _observer.EXPERIMENT,
         _compensation.EXPERIMENT,
         _disturbance_bodies.WHEELBARROW,

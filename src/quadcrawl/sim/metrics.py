@@ -12,7 +12,10 @@ cost over all ticks, ``trunk_tick_us`` over the trunk ticks (250 Hz) and ``imped
 impedance-only ticks (1 kHz) alone, ``physics_step_us`` the physics step's, each {median, p99, max} [us];
 ``safe_stop`` null, or ``{t, signal, reason}`` when a sensor fault stopped the crawl (the controller's
 ``safe_stop``; then ``success`` is false); ``sensor_faults`` the faults the controller's checks saw (ridden
-through or not), the first :data:`MAX_FAULTS_LISTED`.
+through or not), the first :data:`MAX_FAULTS_LISTED`; ``perception`` null when blind, else {mode,
+map_error_rms_m, switches} (the controller's touchdown residuals of the map, auto's changes of layer);
+``height_map_scan_us`` {median, p99, max} per scan and ``height_map_wall_share`` (the scans' wall time over the
+closed loop's), null values without a height map.
 
 The log holds one sample per trunk tick: t, com, com_des, base_pos, rpy, tau, grf_des, grf_true, contacts,
 dist_force, and the external wrench at the CoM (force, torque; world): wrench_true (the disturbances' truth) and
@@ -54,7 +57,16 @@ SERIES = (
 # The metrics.json keys measured by the wall clock (they differ between two runs of the same scenario and seed);
 # every other key is a function of the scenario and its seed alone, bit for bit (docs/metrics.md).
 WALL_CLOCK_KEYS = frozenset(
-    {"wall_time_s", "realtime_factor", "controller_tick_us", "trunk_tick_us", "impedance_tick_us", "physics_step_us"}
+    {
+        "wall_time_s",
+        "realtime_factor",
+        "controller_tick_us",
+        "trunk_tick_us",
+        "impedance_tick_us",
+        "physics_step_us",
+        "height_map_scan_us",
+        "height_map_wall_share",
+    }
 )
 
 
@@ -162,6 +174,35 @@ class MetricsRecorder(Observer):
         self.series = {key: np.asarray(v) for key, v in self._series.items()}
         self.metrics = self._metrics(loop)
 
+    def _perception(self) -> dict[str, Any] | None:
+        """metrics ``perception``: null when blind, else {mode, map_error_rms_m, switches} (the controller's
+        touchdown residuals of the map over the run, and how often auto changed the map's use)."""
+        mode = self.scenario.perception.mode
+        if mode == "blind":
+            return None
+        q = self._ctrl.map_quality
+        rms = q.rms_all_m
+        return {
+            "mode": mode,
+            "map_error_rms_m": round(rms, 5) if rms is not None else None,
+            "switches": q.switches if mode == "auto" else 0,
+        }
+
+    def _perception_warnings(self) -> list[str]:
+        p = self.scenario.perception
+        out = []
+        if p.mode == "blind":
+            keys = p.degradation_keys_set
+            if keys:
+                out.append(f"perception is blind: {', '.join('perception.' + k for k in keys)} had no effect")
+            return out
+        ctrl = self._ctrl
+        if ctrl.stale_map_ticks:
+            out.append(f"height map stale or empty on {ctrl.stale_map_ticks} trunk tick(s): stepped blind then")
+        if ctrl.map_quality.missed:
+            out.append(f"height map had no height under the foot at {ctrl.map_quality.missed} touchdown(s)")
+        return out
+
     def _metrics(self, loop: ClosedLoop) -> dict[str, Any]:
         scenario, world, ctrl = self.scenario, self._world, self._ctrl
         fell, fall_reason = self.fall.fell, self.fall.reason
@@ -193,12 +234,13 @@ class MetricsRecorder(Observer):
             warnings.append(f"{len(events)} sensor faults seen; sensor_faults lists the first {MAX_FAULTS_LISTED}")
         if ctrl.bad_torque_ticks:
             warnings.append(f"non-finite joint torques replaced by zero on {ctrl.bad_torque_ticks} tick(s)")
+        warnings += self._perception_warnings()
         com_err2, grf_err2, margins = self._com_err2, self._grf_err2, self._margins
         metrics: dict[str, Any] = {
             "scenario": scenario.name,
             "seed": scenario.seed,
             "robot": scenario.robot,
-            "perception": scenario.perception.mode,
+            "perception": self._perception(),
             "success": bool(success),
             "fell": bool(fell),
             "goal_reached": bool(goal_reached) if has_goal else None,
@@ -243,6 +285,11 @@ class MetricsRecorder(Observer):
             ],
             "warnings": warnings,
         }
+        # the map's cost: each scan (degradation included), and the perception system's share of the closed
+        # loop's wall time (null values without a map)
+        ps = world.perception
+        metrics["height_map_scan_us"] = stats_us(ps.scan_durations_s if ps is not None else [])
+        metrics["height_map_wall_share"] = round(ps.cost_s / wall, 4) if ps is not None and wall > 0 else None
         if scenario.disturbance:
             metrics["disturbance"] = disturbance_errors(self.series["wrench_est"], self.series["wrench_true"])
         return metrics
