@@ -289,7 +289,7 @@ class VisionParams(Schema, path="controller.vision"):
     stair_pitch_fraction: float = param(
         0.5, ge=0.0, le=1.0, doc="ours: in stair mode the trunk pitches by this share of the terrain plane's pitch"
     )
-    # template-vision seeds 0-2: 56, 94, 69 shin contacts with it, 80, 135, 136 without (blind: 90, 122, 88)
+    # template-vision seeds 0-2: 56, 94, 69 shin contacts with it, 80, 135, 136 without (blind: 90, 122, 88; README)
     conservative_everywhere: bool = param(
         True, doc="ours: conservative stepping with every full map (the paper: in stair mode only)"
     )
