@@ -369,3 +369,19 @@ def test_stair_mode_on_in_a_blind_scenario_is_an_error_naming_the_field(capsys) 
     assert "controller.stair_mode: 'on' needs a height map" in capsys.readouterr().err
     assert main(["run", "flat", "--set", "controller.stair_mode=sometimes", "--duration", "1"]) == 2
     assert "controller.stair_mode" in capsys.readouterr().err
+
+
+def test_the_functions_run_on_the_perception_height_map_alike() -> None:
+    """The same answers on quadcrawl.perception's HeightMap (3 m x 3 m around the robot) as on the test grid."""
+    from quadcrawl.perception.heightmap import HeightMap
+
+    real = HeightMap.from_function(STAIRS, np.array([1.0, 0.0]))
+    grid = GridMap(STAIRS)
+    assert detect_stairs(real, np.array([0.3, 0.0]), 0.0).found
+    foot, tg = np.array([0.3, 0.0, 0.0]), np.array([0.62, 0.0, 0.14])
+    assert clearance_profile(foot, tg, real, 30, 0.08) == pytest.approx(clearance_profile(foot, tg, grid, 30, 0.08))
+    assert vision_foothold(tg, real, 0.02)[0] == pytest.approx(vision_foothold(tg, grid, 0.02)[0])
+    kw = {"edge_margin_m": 0.1, "max_shift_m": 0.14, "flat_m": 0.025}
+    assert conservative_foothold(foot, tg, real, **kw)[0] == pytest.approx(
+        conservative_foothold(foot, tg, grid, **kw)[0]
+    )
