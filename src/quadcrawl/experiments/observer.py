@@ -46,11 +46,11 @@ def _median(rows: list[dict], key: str) -> float:
 
 
 def _summarise(run, gain_lin: float) -> dict:
-    from quadcrawl.experiments.standing_disturbance import step_table
+    from quadcrawl.experiments.standing_disturbance import DIRECTION, step_table
 
     e = run.est - run.truth
     steps = step_table(run)
-    u = np.asarray((-0.6, 0.48, -0.64))
+    u = np.asarray(DIRECTION) / np.linalg.norm(DIRECTION)
     e_level = run.est[:, :3] - run.level[:, None] * u
     return {
         "fell": run.fell,
