@@ -219,11 +219,10 @@ def test_the_known_wrench_is_gravity_plus_the_weighted_grfs_and_their_moments() 
     assert np.allclose(w[3:], tau)
 
 
-def test_a_swinging_leg_counts_by_its_normal_force_and_a_stance_leg_fully() -> None:
-    grf = np.array([[0.0, 0.0, 30.0], [0.0, 0.0, 100.0], [0.0, 0.0, 200.0], [0.0, 0.0, 5.0]])
-    normals = np.tile([0.0, 0.0, 1.0], (4, 1))
-    w = contact_weights(grf, normals, np.array([True, True, True, False]), (50.0, 150.0))
-    assert np.allclose(w, [0.0, 0.5, 1.0, 1.0])
+def test_a_swinging_leg_counts_by_its_force_and_a_stance_leg_fully() -> None:
+    grf = np.array([[0.0, 0.0, 30.0], [-60.0, 0.0, 80.0], [-200.0, 0.0, 0.0], [0.0, 0.0, 5.0]])
+    w = contact_weights(grf, np.array([True, True, True, False]), (50.0, 150.0))
+    assert np.allclose(w, [0.0, 0.5, 1.0, 1.0])  # |f| = 30, 100, 200 (a riser's push: across the normal), 5
 
 
 # -- the simulated HyQ -------------------------------------------------------------------------------------

@@ -181,12 +181,12 @@ def test_world_answers_feet_com_and_ground(stand) -> None:
 # compensation (eq. 37) and ZMP shift (eqs. 38-40) moved them by under 1 mm (with controller.observer.enabled =
 # false they are the numbers before it, bit for bit). A change of these numbers is a change of behaviour.
 FLAT_5S = {
-    "final_pose": {"x": 0.4204, "y": 0.067, "yaw_deg": -0.743},
+    "final_pose": {"x": 0.4204, "y": 0.0676, "yaw_deg": -0.763},
     "touchdowns": 5,
-    "com_tracking_rms_m": 0.00393,
-    "grf_tracking_rms_n": 12.098,
-    "max_torque_ratio": 0.7594,
-    "min_stability_margin_m": 0.0538,
+    "com_tracking_rms_m": 0.00383,
+    "grf_tracking_rms_n": 11.969,
+    "max_torque_ratio": 0.7724,
+    "min_stability_margin_m": 0.0549,
     "distance_m": 0.4204,
     "fell": False,
     "warnings": [],

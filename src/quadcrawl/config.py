@@ -281,7 +281,7 @@ class DisturbanceObserverParams(Schema, path="controller.observer"):
         unit="N",
         ge=0.0,
         ordered=True,
-        doc="a swinging leg's estimated GRF counts from 0 at the first normal force to fully at the second",
+        doc="a swinging leg's estimated GRF counts from 0 at the first size |f| to fully at the second",
     )
 
 

@@ -200,7 +200,7 @@ class Controller:
         if self.plan is None:
             weights = None
         else:
-            weights = contact_weights(st.grf, self.plan.normals, ~self.plan.stance, p.swing_force_ramp_n)
+            weights = contact_weights(st.grf, ~self.plan.stance, p.swing_force_ramp_n)
         if st.J is not None and s.foot_force_in_world is None:  # torque-based GRFs: a joint stop's torque is unseen
             margin = p.joint_limit_margin_rad
             at_limit = ((st.q <= self._q_lower + margin) | (st.q >= self._q_upper - margin)).reshape(4, 3).any(axis=1)

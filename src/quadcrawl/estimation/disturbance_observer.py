@@ -69,19 +69,19 @@ def known_wrench(
     return w
 
 
-def contact_weights(
-    grf: np.ndarray, normals: np.ndarray, swinging: np.ndarray, ramp_n: tuple[float, float]
-) -> np.ndarray:
+def contact_weights(grf: np.ndarray, swinging: np.ndarray, ramp_n: tuple[float, float]) -> np.ndarray:
     """Weights (4,) in [0, 1] of each leg's estimated GRF in W_known.
 
     A leg the planner has down (stance, load and unload phases alike) counts fully: its estimated force
     is a contact force, and the load / unload ramps bring it to zero and back smoothly. A swinging leg's
     torque-based "force" is mostly its own inertia (not a force on the robot); it counts only in proportion to
-    its normal component, 0 below ``ramp_n[0]`` rising linearly to 1 at ``ramp_n[1]`` [N]: so a foot that
-    touches down before the planner has noticed adds its force without a jump, and an airborne leg none."""
-    f_n = np.einsum("ij,ij->i", np.asarray(grf, dtype=float), np.asarray(normals, dtype=float))
+    its size, 0 below ``ramp_n[0]`` rising linearly to 1 at ``ramp_n[1]`` [N]: so a foot that touches down
+    before the planner has noticed, or hits a riser (a force across the terrain normal), adds its force without
+    a jump, and an airborne leg none."""
+    f = np.asarray(grf, dtype=float)
+    size = np.sqrt(np.einsum("ij,ij->i", f, f))
     lo, hi = ramp_n
-    ramp = np.clip((f_n - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
+    ramp = np.clip((size - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
     return np.where(np.asarray(swinging, dtype=bool), ramp, 1.0)
 
 
