@@ -200,14 +200,7 @@ def test_crawling_away_lifts_the_pulley_load_and_feels_half_its_weight() -> None
 @pytest.mark.parametrize(
     "name",
     [
-        pytest.param(
-            "wheelbarrow",
-            marks=pytest.mark.xfail(
-                reason="with the ZMP shift on (the default) the crawl stalls on the ramp behind the cart (README, "
-                "External disturbances); compensation alone climbs",
-                strict=False,
-            ),
-        ),
+        "wheelbarrow",
         "pull",
         "payload",
     ],

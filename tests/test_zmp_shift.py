@@ -97,11 +97,14 @@ def _first_target(wrench, **params) -> np.ndarray:
 def test_the_crawl_moves_its_com_target_by_the_shift_when_on() -> None:
     w = np.array([-75.0, 0, 0, 0, 0, 0])
     plain = _first_target(None)
-    shifted = _first_target(w)
+    shifted = _first_target(w, zmp_shift_max_m=0.15)  # unclamped: eq. (40) itself
     h = plain[2]  # flat ground at z = 0: the CoM target's height over the ZMP
     assert shifted - plain == pytest.approx([*zmp_shift(w, M, h), 0.0], abs=1e-9)
     assert shifted[0] - plain[0] > 0.04  # leans forward against the pull
     assert np.array_equal(_first_target(w, zmp_shift=False), plain)
+    clamped = _first_target(w)  # the default clamp keeps 2 cm of the ~5 cm shift
+    limit = ControllerParams().zmp_shift_max_m
+    assert clamped - plain == pytest.approx([limit, 0.0, 0.0], abs=1e-9)
 
 
 def test_the_crawls_shift_follows_a_low_passed_estimate() -> None:

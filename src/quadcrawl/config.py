@@ -474,8 +474,12 @@ class ControllerParams(Schema, path="controller"):
     zmp_shift_filter_s: float = param(
         1.0, unit="s", ge=0.0, doc="ours: the ZMP shift follows the estimate low-passed with this time constant"
     )
+    # Measured on `wheelbarrow` (22 deg ramp, ~100 N pull along it): with the shift clamped at 0.15, 0.05 or
+    # 0.04 m the crawl stalls on the ramp, slipping (55-90 slips; the lean unloads the hind feet, which carry
+    # the pull), at 0.03 m it climbs in 141 s, at 0.02 m in 115 s (compensation alone: 97 s). On flat ground
+    # the full shift of the 75 N `pull` is ~5 cm; 2 cm of it is kept.
     zmp_shift_max_m: float = param(
-        0.15, unit="m", ge=0.0, doc="ours: the longest ZMP shift of the CoM target (a wrong estimate stays harmless)"
+        0.02, unit="m", ge=0.0, doc="ours: the longest ZMP shift of the CoM target (measured on a 22 deg ramp)"
     )
     # -- the planner's parts --
     stepping: SteppingParams = param(HYQ_STEPPING, doc="heuristic stepping (eqs. 5-12)")
