@@ -1,4 +1,4 @@
-"""The map's quality from touchdown residuals and the layer it allows (perception/quality.py), hand-worked."""
+"""The map's quality against the feet and the layer it allows (perception/quality.py), on synthetic inputs."""
 
 from __future__ import annotations
 
@@ -15,10 +15,23 @@ from quadcrawl.perception.quality import MapQuality
 P = PerceptionQualityParams(
     window_touchdowns=4, min_touchdowns=2, z_only_above_m=0.03, blind_above_m=0.06, hysteresis_m=0.01
 )
+FEET = {0: (0.4, 0.2, 0.0), 1: (0.4, -0.2, 0.0), 2: (-0.4, 0.2, 0.0), 3: (-0.4, -0.2, 0.0)}  # ground at z = 0
 
 
 def flat(z: float = 0.0) -> HeightMap:
     return HeightMap.from_function(lambda x, y: np.full_like(x, z), np.zeros(2), 3.0, 0.04)
+
+
+def noisy(z: float, std: float, rng: np.random.Generator) -> HeightMap:
+    m = flat(z)
+    return m.with_heights(m.heights + rng.normal(0.0, std, m.heights.shape))
+
+
+def checked(params: PerceptionQualityParams = P, z: float = 0.0, scans: int = 4) -> MapQuality:
+    q = MapQuality(params)
+    for _ in range(scans):
+        q.check_scan(flat(z), FEET)
+    return q
 
 
 def test_residual_is_map_minus_touchdown_height():
@@ -31,25 +44,107 @@ def test_residual_is_map_minus_touchdown_height():
     assert math.isnan(q.add_touchdown(flat(), (9.0, 0.0, 0.0)))  # off the map
 
 
-def test_rms_over_the_window_and_over_the_run():
+def test_blind_until_the_map_was_checked_against_the_feet():
     q = MapQuality(P)
-    for z in (0.01, -0.01, 0.03, 0.0, 0.0, 0.0):  # residuals = -z on a flat map at 0
-        q.add_touchdown(flat(), (0.0, 0.0, z))
-    assert q.rms_all_m == pytest.approx(math.sqrt((1 + 1 + 9) * 1e-4 / 6))
-    assert q.rms_recent_m == pytest.approx(math.sqrt(9e-4 / 4))  # the last four: 0.03, 0, 0, 0
+    assert q.use == "blind"
+    for k in range(P.min_scans - 1):
+        q.check_scan(flat(), FEET)
+        assert q.use == "blind", k
+    q.check_scan(flat(), {0: FEET[0]})  # one foot: fewer than min_feet, not a check
+    assert q.use == "blind" and q.scans_checked == P.min_scans - 1
+    q.check_scan(flat(), FEET)
+    assert q.use == "full" and q.switches == 1
+    assert q.bias_m == 0.0 and q.noise_m == 0.0
 
 
-def test_layers_with_hysteresis():
-    q = MapQuality(P)
+def test_an_offset_is_measured_within_one_scan_and_registered_away():
+    q = checked()
+    q.check_scan(flat(0.05), FEET)  # the map jumps 5 cm up
+    assert q.bias_m == pytest.approx(0.025)  # half of the two scans' residuals: the median lies between
+    q.check_scan(flat(0.05), FEET)
+    assert q.bias_m == pytest.approx(0.05) and q.correction_m == pytest.approx(0.05)
+    shifted = q.registered(flat(0.05))
+    assert shifted.height(0.1, 0.1) == pytest.approx(0.0)
+    m = flat(0.05)
+    assert q.registered(m) is q.registered(m)  # cached per map
+    assert q.use == "full"  # a registered offset costs nothing
+    # one scan with bias_scans = 1: the offset is measured by the first scan
+    q1 = checked(PerceptionQualityParams(bias_scans=1, min_scans=1))
+    q1.check_scan(flat(-0.05), FEET)
+    assert q1.bias_m == pytest.approx(-0.05)
+
+
+def test_a_foot_on_an_edge_is_an_outlier_of_the_median():
+    q = MapQuality(PerceptionQualityParams(bias_scans=1, min_scans=1))
+    feet = dict(FEET)
+    feet[0] = (0.4, 0.2, -0.14)  # its cell holds the upper tread: residual 14 cm
+    q.check_scan(flat(0.0), feet)
+    assert q.bias_m == pytest.approx(0.0)
+
+
+def test_without_registration_an_offset_drops_the_layer_at_once():
+    p = PerceptionQualityParams(register_vertically=False, bias_scans=1)
+    q = checked(p)
     assert q.use == "full"
+    q.check_scan(flat(0.05), FEET)  # 5 cm: above z_only_above_m (3.5 cm) and blind_above_m (4.5 cm)
+    assert q.use == "blind" and q.correction_m == 0.0
+    assert q.registered(flat(0.05)).height(0.0, 0.0) == pytest.approx(0.05)  # not shifted
+
+
+def test_a_drift_is_followed_scan_by_scan_and_detected_after_k_steps_without_registration():
+    # a vertical drift of 1 cm per touchdown (one touchdown per 5 scans): the bias follows it
+    p = PerceptionQualityParams(register_vertically=False)
+    q = checked(p)
+    z = 0.0
+    dropped_at = None
+    for step in range(1, 10):
+        z += 0.01
+        for _ in range(5):
+            q.check_scan(flat(z), FEET)
+        assert q.bias_m == pytest.approx(z)
+        if q.use != "full" and dropped_at is None:
+            dropped_at = step
+    assert dropped_at == 4  # 4 cm > 3.5 cm: z_only after the fourth step
+    assert q.use == "blind"  # 9 cm
+    # registered (the default): the same drift is taken off every map and the map stays in full use
+    q = checked()
+    z = 0.0
+    for _ in range(9):
+        z += 0.01
+        for _ in range(5):
+            q.check_scan(flat(z), FEET)
+    assert q.use == "full" and q.correction_m == pytest.approx(0.09)
+    assert q.noise_m == pytest.approx(0.0)  # the drift's steps are rare among the differences: no noise
+
+
+@pytest.mark.parametrize(("std", "use"), [(0.003, "full"), (0.014, "z_only"), (0.03, "blind")])
+def test_noise_is_a_spread_measured_by_the_static_stance_feet(std, use):
+    rng = np.random.default_rng(1)
+    q = MapQuality(PerceptionQualityParams(noise_z_only_above_m=0.01, noise_blind_above_m=0.02))
+    for _ in range(40):
+        q.check_scan(noisy(0.03, std, rng), FEET)  # and a 3 cm offset: a bias, not a spread
+    assert q.noise_m == pytest.approx(std, rel=0.35)
+    assert q.bias_m == pytest.approx(0.03, abs=1.5 * std)
+    assert q.use == use
+
+
+def test_noise_of_a_clean_map_is_tolerated_with_a_foot_that_moves():
+    q = checked(PerceptionQualityParams(), scans=10)
+    feet = dict(FEET)
+    feet[0] = (0.5, 0.2, 0.03)  # the foot swung and landed elsewhere: no difference counted for it
+    q.check_scan(flat(0.0), feet)
+    assert q.noise_m == 0.0 and q.use == "full"
+
+
+def test_touchdown_residuals_pick_a_layer_with_hysteresis():
+    q = checked()  # full, the stance feet agree with the map
     q.add_touchdown(flat(0.05), (0.0, 0.0, 0.0))
     assert q.use == "full"  # one residual: fewer than min_touchdowns
     q.add_touchdown(flat(0.05), (0.0, 0.0, 0.0))
-    assert q.use == "z_only" and q.switches == 1  # RMS 5 cm: above 3, below 6
+    assert q.use == "z_only" and q.switches == 2  # RMS 5 cm: above 3, below 6 (the first switch: blind -> full)
     for _ in range(2):
         q.add_touchdown(flat(0.08), (0.0, 0.0, 0.0))
-    assert q.use == "blind" and q.switches == 2  # RMS sqrt((2*25 + 2*64) / 4) = 6.7 cm
-    # good residuals again: RMS falls through 6 cm (still blind: hysteresis to 5 cm), then below 5: z_only
+    assert q.use == "blind" and q.switches == 3  # RMS sqrt((2*25 + 2*64) / 4) = 6.7 cm
     seen = []
     for _ in range(4):
         q.add_touchdown(flat(0.045), (0.0, 0.0, 0.0))
@@ -62,16 +157,27 @@ def test_layers_with_hysteresis():
     for _ in range(4):
         q.add_touchdown(flat(0.005), (0.0, 0.0, 0.0))
     assert q.use == "full"
-    assert q.switches == 4
+    assert q.switches == 5
+    assert q.rms_all_m == pytest.approx(math.sqrt((2 * 25 + 2 * 64 + 4 * 0.045**2 * 1e4 + 4 * 6.25 + 4 * 0.25) / 16) / 100)
     q.reset()
-    assert (q.use, q.switches, q.residuals) == ("full", 0, [])
+    assert (q.use, q.switches, q.residuals, q.bias_m) == ("blind", 0, [], None)
 
 
-def test_layer_for_jumps_straight_down_and_climbs_one_band_at_a_time():
-    assert MapQuality.layer_for(0.2, "full", P) == "blind"
-    assert MapQuality.layer_for(0.001, "blind", P) == "full"  # clear of both bands: straight up
-    assert MapQuality.layer_for(0.045, "blind", P) == "z_only"
-    assert MapQuality.layer_for(0.055, "blind", P) == "blind"
+def test_touchdown_residuals_are_judged_after_the_registration():
+    q = checked(z=0.05)  # the map 5 cm high, measured by the stance feet
+    for _ in range(4):
+        q.add_touchdown(flat(0.05), (0.0, 0.0, 0.0))
+    assert q.use == "full" and q.rms_recent_m == pytest.approx(0.0)
+    assert q.rms_all_m == pytest.approx(0.05)  # the metrics: the map's own error
+
+
+def test_layer_for_jumps_straight_down_and_climbs_with_hysteresis():
+    args = (P.z_only_above_m, P.blind_above_m, P.hysteresis_m)
+    assert MapQuality.layer_for(0.2, "full", *args) == "blind"
+    assert MapQuality.layer_for(0.001, "blind", *args) == "full"  # clear of both bands: straight up
+    assert MapQuality.layer_for(0.045, "blind", *args) == "z_only"
+    assert MapQuality.layer_for(0.055, "blind", *args) == "blind"
+    assert MapQuality.layer_for(0.025, "z_only", *args) == "z_only"
 
 
 def test_params_are_checked():
@@ -81,3 +187,7 @@ def test_params_are_checked():
         PerceptionQualityParams(hysteresis_m=0.05)
     with pytest.raises(ConfigError, match="initial_use"):
         PerceptionQualityParams(initial_use="sometimes")
+    with pytest.raises(ConfigError, match="noise_blind_above_m"):
+        PerceptionQualityParams(noise_z_only_above_m=0.02, noise_blind_above_m=0.01)
+    with pytest.raises(ConfigError, match="noise_hysteresis_m"):
+        PerceptionQualityParams(noise_hysteresis_m=0.05)

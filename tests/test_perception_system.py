@@ -86,12 +86,28 @@ def test_metrics_perception_null_when_blind_and_degradation_warned():
     assert "perception is blind: perception.noise_std_m, perception.offset_m had no effect" in m["warnings"]
 
 
-def test_auto_drops_an_offset_map():
+def test_auto_measures_an_offset_map_before_using_it_and_registers_it_away():
     data = _flat(8.0)
     data["perception"] = {"mode": "auto", "offset_m": 0.08}
     ctrl, world, views, fall = _run(data)
-    assert ctrl.map_quality.use == "blind" and ctrl.map_quality.switches == 1
-    assert ctrl.map_quality.rms_all_m == pytest.approx(0.08, abs=0.01)
+    q = ctrl.map_quality
+    t, got = views[:, 0], views[:, 1].astype(bool)
+    assert not got[t < 0.2].any()  # blind until the stance feet have checked min_scans maps
+    assert got[t > 1.0].all()
+    assert q.use == "full" and q.switches == 1  # blind -> full once, then full
+    assert q.bias_m == pytest.approx(0.08, abs=0.005)  # measured by the stance feet
+    assert q.rms_all_m == pytest.approx(0.08, abs=0.01)  # the map's own error, for the metrics
+    assert q.rms_recent_m < 0.01  # after the re-registration
+    assert not fall.fell
+
+
+def test_auto_without_registration_drops_an_offset_map_before_using_it():
+    data = _flat(3.0)
+    data["perception"] = {"mode": "auto", "offset_m": 0.08}
+    data["controller"] = {"perception_quality": {"register_vertically": False}}
+    ctrl, world, views, fall = _run(data)
+    assert ctrl.map_quality.use == "blind" and ctrl.map_quality.switches == 0
+    assert not views[:, 1].astype(bool).any()  # the map was never used
     assert not fall.fell
 
 

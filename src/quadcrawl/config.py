@@ -306,29 +306,46 @@ class VisionParams(Schema, path="controller.vision"):
 @dataclass(frozen=True)
 class PerceptionQualityParams(Schema, path="controller.perception_quality"):
     """How the controller judges the height map and chooses its use (perception.mode = auto; ours, beyond the
-    paper's "in multiple ways, according to the quality of the 3D map"). At every touchdown the map's height
-    at the foot is compared with the haptic touchdown height (the foot's estimated z less its radius); the RMS
-    of the last ``window_touchdowns`` residuals picks the layer: full (eqs. 14-16) below ``z_only_above_m``,
-    z_only (eq. 14) below ``blind_above_m``, blind (IV-A) above; a layer is left for a better one only once the
-    RMS is ``hysteresis_m`` below the threshold. A map older than its latency and a scan period plus
-    ``map_timeout_s`` is stale and not used (blind), whatever the mode.
+    paper's "in multiple ways, according to the quality of the 3D map").
 
-    The thresholds come from runs with a perfect map (vision, the planner not yet using it): the residuals'
-    RMS over the run was 1.0 cm on ``template`` (121 touchdowns) and 1.3 cm on ``stones`` (47), their largest
-    RMS over 8 touchdowns 2.6 cm and 2.35 cm (a foot on a stone's flank, where the 4 cm cell holds the ground
-    or the top); 3.5 cm keeps a perfect map on full use with a centimetre of margin. A map 5 cm off (offset)
-    gives 5.3-5.4 cm and goes blind at once (4.5 cm): with an error the size of the terrain's features the
-    map's footholds are no better than the blind plane and haptic search. With a drift of 1 cm per touchdown
-    auto went full -> z_only -> blind on ``stones``."""
+    Two checks against the feet, the robot's haptic ground truth (residual r = map height - the foot's
+    estimated z less its radius). (1) At every new map, each stance foot in contact: the robust bias of the
+    map (the median of the last ``bias_scans`` scans' residuals: an offset or a drift shows within one scan)
+    and its noise (the same stance foot's residual from one scan to the next: 1.4826 median |dr| / sqrt 2 over
+    the last ``noise_window`` differences, a static foot sees only the map's white noise). (2) At every
+    touchdown: the RMS of the last ``window_touchdowns`` residuals (after the re-registration). Each measure
+    picks a layer, the least of them is used: full (eqs. 14-16) below the ``z_only_above`` threshold, z_only
+    (eq. 14) below the ``blind_above`` one, blind (IV-A) above; a layer is left for a better one only once the
+    measure is ``hysteresis_m`` (noise: ``noise_hysteresis_m``) below the threshold. Until ``min_scans`` maps
+    have been checked against the feet, auto is ``initial_use`` (blind). With ``register_vertically`` (more
+    than the paper) auto shifts the map by the measured bias before using it, so a constant offset or a
+    vertical drift is corrected rather than thrown away; the bias then picks no layer (without it, |bias|
+    does, at the touchdown thresholds). Pure vision is never corrected. A map older than its latency and a
+    scan period plus ``map_timeout_s`` is stale and not used (blind), whatever the mode.
+
+    The touchdown thresholds come from runs with a perfect map: the residuals' RMS over the run was 1.0 cm on
+    ``template`` and 1.3 cm on ``stones``, their largest RMS over 8 touchdowns 2.6 cm and 2.35 cm (a foot on a
+    stone's flank); 3.5 cm keeps a perfect map on full use with a centimetre of margin. The noise thresholds:
+    vision fell on 12 cm stairs with 2 cm of noise (``experiment perception-quality``), a perfect map's
+    stance feet measure under 1 mm."""
 
     window_touchdowns: int = param(8, ge=1, doc="touchdowns in the quality's RMS (two crawl cycles)")
-    min_touchdowns: int = param(3, ge=1, doc="residuals needed before auto changes layer")
-    z_only_above_m: float = param(0.035, unit="m", gt=0.0, doc="RMS above which auto drops full to z_only")
-    blind_above_m: float = param(0.045, unit="m", gt=0.0, doc="RMS above which auto drops to blind")
+    min_touchdowns: int = param(3, ge=1, doc="touchdown residuals needed before they change the layer")
+    z_only_above_m: float = param(0.035, unit="m", gt=0.0, doc="touchdown RMS above which auto drops full to z_only")
+    blind_above_m: float = param(0.045, unit="m", gt=0.0, doc="touchdown RMS above which auto drops to blind")
     hysteresis_m: float = param(0.01, unit="m", ge=0.0, doc="how far below a threshold the RMS must be to go back up")
     initial_use: str = param(
-        "full", choices=("blind", "z_only", "full"), doc="auto's layer before the first residuals are in"
+        "blind", choices=("blind", "z_only", "full"), doc="auto's layer before min_scans maps were checked"
     )
+    min_scans: int = param(3, ge=1, doc="maps checked against the stance feet before auto uses a map")
+    min_feet: int = param(2, ge=1, doc="stance-foot residuals a map needs to count as checked")
+    bias_scans: int = param(2, ge=1, doc="scans whose stance-foot residuals make the bias (their median)")
+    noise_window: int = param(40, ge=2, doc="stance-foot scan-to-scan differences in the noise estimate")
+    min_noise_samples: int = param(6, ge=1, doc="differences needed before the noise estimate counts")
+    noise_z_only_above_m: float = param(0.01, unit="m", gt=0.0, doc="map noise above which auto drops full to z_only")
+    noise_blind_above_m: float = param(0.014, unit="m", gt=0.0, doc="map noise above which auto drops to blind")
+    noise_hysteresis_m: float = param(0.003, unit="m", ge=0.0, doc="how far below a noise threshold to go back up")
+    register_vertically: bool = param(True, doc="auto shifts the map by its measured bias (ours; vision never)")
     map_timeout_s: float = param(
         0.5, unit="s", gt=0.0, doc="a map older than its latency and a scan period plus this is stale (blind)"
     )
@@ -343,6 +360,16 @@ class PerceptionQualityParams(Schema, path="controller.perception_quality"):
         if self.hysteresis_m >= self.z_only_above_m:
             self.fail(
                 "hysteresis_m", f"must be below z_only_above_m ({self.z_only_above_m:g}), got {self.hysteresis_m:g}"
+            )
+        if self.noise_blind_above_m <= self.noise_z_only_above_m:
+            self.fail(
+                "noise_blind_above_m",
+                f"must exceed noise_z_only_above_m ({self.noise_z_only_above_m:g}), got {self.noise_blind_above_m:g}",
+            )
+        if self.noise_hysteresis_m >= self.noise_z_only_above_m:
+            self.fail(
+                "noise_hysteresis_m",
+                f"must be below noise_z_only_above_m ({self.noise_z_only_above_m:g}), got {self.noise_hysteresis_m:g}",
             )
 
 

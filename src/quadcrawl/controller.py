@@ -17,7 +17,8 @@ for the rest of the run, and :attr:`Controller.safe_stop` says which signal stop
 
 The height map (``Sensors.height_map``) reaches the planner as a :class:`~quadcrawl.interface.MapView`, or not
 at all, as ``perception_mode`` says: blind: never; vision: always, for full use (eqs. 14-16); auto: the use
-the map's measured quality allows (:mod:`quadcrawl.perception.quality`: touchdown residuals). A map that is
+the map's measured quality allows (:mod:`quadcrawl.perception.quality`: residuals against the stance feet at
+every new map and at every touchdown; the map re-registered vertically by its measured bias). A map that is
 missing, stale (older than its expected latency plus ``perception_quality.map_timeout_s``: a frozen
 perception system) or empty (every cell NaN) is no map: the planner steps blind until a fresh one comes.
 """
@@ -80,9 +81,10 @@ class Controller:
 
     ``perception_mode`` (blind | vision | auto) says how the height map is used, ``map_age_s`` [s] how old
     a healthy map of the perception system can be (its latency plus a scan period; a map older than that plus
-    ``perception_quality.map_timeout_s`` is stale). ``map_quality`` measures the map at every touchdown
-    (vision and auto); ``map_view`` is the view the planner got at the last trunk tick (None: blind);
-    ``stale_map_ticks`` counts the trunk ticks that had a map but could not use it (stale or empty).
+    ``perception_quality.map_timeout_s`` is stale). ``map_quality`` measures the map against the stance feet at
+    every new map and at every touchdown (vision and auto); ``map_view`` is the view the planner got at the last
+    trunk tick (None: blind); ``stale_map_ticks`` counts the trunk ticks that had a map but could not use it
+    (stale or empty).
     """
 
     def __init__(
@@ -140,6 +142,7 @@ class Controller:
         self.map_view: MapView | None = None
         self.stale_map_ticks = 0
         self._map_checked: HeightMap | None = None  # the last map found non-empty (checked once per map)
+        self._map_scanned: HeightMap | None = None  # the last map checked against the stance feet
 
     @property
     def q_des(self) -> np.ndarray:
@@ -189,6 +192,8 @@ class Controller:
             plan = self.planner.update(s.t, st, command)
         else:
             hm = self._usable_map(s)
+            if hm is not None and hm is not self._map_scanned and self.plan is not None:
+                self._check_scan(hm, st, self.plan.stance)
             self.map_view = view = self._map_view(hm)
             plan = self.planner.update(s.t, st, command, view)
             if hm is not None and self.plan is not None:
@@ -248,14 +253,28 @@ class Controller:
                 x, y, z = st.feet_pos[leg].tolist()
                 self.map_quality.add_touchdown(hm, (x, y, z - radius))
 
+    def _check_scan(self, hm: HeightMap, st: RobotState, stance: np.ndarray) -> None:
+        """A new map against every foot the planner has in stance and whose contact is detected (the haptic
+        ground truth of the quality's bias and noise), once per map."""
+        self._map_scanned = hm
+        radius = self.robot.foot_radius
+        points = {}
+        for leg, (planned, touching) in enumerate(zip(stance.tolist(), st.contacts.tolist(), strict=True)):
+            if planned and touching:
+                x, y, z = st.feet_pos[leg].tolist()
+                points[leg] = (x, y, z - radius)
+        self.map_quality.check_scan(hm, points)
+
     def _map_view(self, hm: HeightMap | None) -> MapView | None:
-        """What the planner sees of the map ``hm`` (None: no usable map): per perception mode and quality."""
+        """What the planner sees of the map ``hm`` (None: no usable map): per perception mode and quality.
+        Vision: the map as delivered, always in full; auto: the use its quality allows, the map re-registered
+        vertically by its measured bias (``perception_quality.register_vertically``)."""
         if hm is None:
             return None
         if self.perception_mode == "vision":
             return MapView(hm, "full")
-        use = self.map_quality.use
-        return None if use == "blind" else MapView(hm, use)
+        q = self.map_quality
+        return None if q.use == "blind" else MapView(q.registered(hm), q.use)
 
     def _observe(self, s: Sensors, st: RobotState) -> np.ndarray:
         """The disturbance observer's estimate (6,) at this trunk tick (Section VIII): the measured centroidal

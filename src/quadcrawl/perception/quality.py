@@ -2,15 +2,29 @@
 
 The paper uses the map "in multiple ways, according to the quality of the 3D map": blind (IV-A), the
 footholds' z from the map (eq. 14), or full vision (eqs. 14-16). It does not say how the quality is known; we
-measure it with the one ground truth a walking robot has, its feet. At every touchdown the haptic touchdown
-height (the foot's estimated position when the contact was detected, less the foot's radius: the ground under
-the foot) is compared with the map's height H(x, y) there (eq. 14's query):
+measure it with the one ground truth a walking robot has, its feet. A foot's residual is the map's height
+H(x, y) under it (eq. 14's query) less the ground under the foot (its estimated position less its radius):
 
-    r_k = H(x_k, y_k) - (z_k - foot_radius)
+    r = H(x, y) - (z - foot_radius)
 
-and the quality is the RMS of the last N residuals. A map with an offset or a drift shows it at once; white
-noise shows as its standard deviation; a horizontal registration error shows where the terrain has slopes
-and edges. Thresholds with hysteresis turn the RMS into a layer (:class:`MapQuality`); its parameters are
+Two checks (ours, more than the paper):
+
+- **Every new map against every stance foot** (:meth:`MapQuality.check_scan`): 2-4 residuals per scan, at
+  once, not only at touchdowns. Their median over the last ``bias_scans`` scans is the map's *bias* (an
+  offset, or the drift of its vertical registration, shows within one scan; a foot on an edge whose cell
+  holds the other level is an outlier the median ignores). A stance foot does not move, so its residual
+  changes from scan to scan only by the map's white noise (and, rarely, by a step of the drift): the
+  *noise* is 1.4826 median |r_k - r_(k-1)| / sqrt 2 over the last ``noise_window`` differences (robust to
+  the drift's steps). Offset and drift are a bias, noise a spread: they are told apart.
+- **Every touchdown** (:meth:`MapQuality.add_touchdown`): the RMS of the last ``window_touchdowns``
+  residuals, after the re-registration below (a horizontal registration error shows here, where the
+  terrain has edges).
+
+With ``register_vertically`` the map auto uses is shifted by the measured bias (:meth:`MapQuality.registered`):
+a vertical offset or drift is corrected instead of thrown away. Pure vision never is (a bad map must show
+that it fails, the paper's point). Each measure picks a layer through thresholds with hysteresis
+(:meth:`MapQuality.layer_for`); the least of them is the use. Before ``min_scans`` maps have been checked the
+use is ``initial_use`` (blind): the map is not trusted before the feet have seen it. Parameters:
 :class:`~quadcrawl.config.PerceptionQualityParams`.
 """
 
@@ -19,20 +33,25 @@ from __future__ import annotations
 import math
 from collections import deque
 
+import numpy as np
+
 from quadcrawl.config import PerceptionQualityParams
 from quadcrawl.perception.heightmap import HeightMap
 
 __all__ = ["MAP_LAYERS", "MapQuality"]
 
 MAP_LAYERS = ("blind", "z_only", "full")  # from the least to the most use of the map
+_MAD_TO_STD = 1.4826  # a Gaussian's standard deviation per median absolute deviation
 
 
 class MapQuality:
-    """Touchdown residuals of the map, their RMS, and the layer they allow.
+    """The map's residuals against the feet, its bias and noise, and the layer they allow.
 
     ``use`` is the layer now (one of :data:`MAP_LAYERS`); ``switches`` counts its changes; ``residuals`` holds
-    every residual so far [m] (``rms_all_m`` over them, for the metrics); ``rms_recent_m`` is over the window
-    (None before the first residual).
+    every touchdown residual so far [m], as the map gave it (not re-registered: ``rms_all_m`` is the map's own
+    error, for the metrics); ``rms_recent_m`` is over the window of re-registered touchdown residuals (None
+    before the first). ``bias_m`` / ``noise_m`` [m] are the stance feet's measures (None before any);
+    ``scans_checked`` counts the maps checked against the stance feet.
     """
 
     def __init__(self, params: PerceptionQualityParams | None = None) -> None:
@@ -43,61 +62,138 @@ class MapQuality:
         """No residuals; the initial layer."""
         p = self.params
         self._window: deque[float] = deque(maxlen=p.window_touchdowns)
+        self._scan_residuals: deque[list[float]] = deque(maxlen=p.bias_scans)
+        self._diffs: deque[float] = deque(maxlen=p.noise_window)
+        self._last_feet: dict[int, tuple[float, float, float]] = {}  # leg -> (x, y, r) at the last scan
         self.residuals: list[float] = []
         self.use = p.initial_use
         self.switches = 0
         self.missed = 0  # touchdowns where the map had no height (NaN cell or off the map)
+        self.scans_checked = 0
+        self.bias_m: float | None = None
+        self.noise_m: float | None = None
+        self._registered: tuple[HeightMap, float, HeightMap] | None = None  # (map, shift, shifted map)
 
     @property
     def rms_recent_m(self) -> float | None:
-        """RMS [m] of the residuals in the window."""
+        """RMS [m] of the (re-registered) touchdown residuals in the window."""
         w = self._window
         return math.sqrt(sum(r * r for r in w) / len(w)) if w else None
 
     @property
     def rms_all_m(self) -> float | None:
-        """RMS [m] of every residual so far."""
+        """RMS [m] of every touchdown residual so far (the map as delivered)."""
         r = self.residuals
         return math.sqrt(sum(x * x for x in r) / len(r)) if r else None
 
+    @property
+    def correction_m(self) -> float:
+        """The vertical shift [m] auto takes off the map (the bias; 0 without ``register_vertically``)."""
+        if not self.params.register_vertically or self.bias_m is None:
+            return 0.0
+        return self.bias_m
+
+    def registered(self, height_map: HeightMap) -> HeightMap:
+        """``height_map`` less :attr:`correction_m` (the same map when there is none), cached per map."""
+        dz = self.correction_m
+        if dz == 0.0:
+            return height_map
+        c = self._registered
+        if c is not None and c[0] is height_map and c[1] == dz:
+            return c[2]
+        out = height_map.with_heights(height_map.heights - dz)
+        self._registered = (height_map, dz, out)
+        return out
+
     def residual(self, height_map: HeightMap, ground_point_in_world) -> float:
-        """r = H(x, y) - z [m] for a touchdown whose ground point (the foot less its radius) is (x, y, z);
-        NaN where the map has no height."""
+        """r = H(x, y) - z [m] for a ground point (x, y, z) (a foot less its radius); NaN where the map has
+        no height."""
         x, y, z = (float(v) for v in ground_point_in_world)
         return height_map.height(x, y) - z
 
+    def check_scan(self, height_map: HeightMap, stance_ground_points: dict[int, tuple[float, float, float]]) -> None:
+        """Check a new map against the stance feet (leg -> its ground point (x, y, z) in the world): the bias,
+        the noise (a leg in stance at the last scan too, within half a cell of where it was) and the layer."""
+        p = self.params
+        res = height_map.resolution
+        found: dict[int, tuple[float, float, float]] = {}
+        for leg, point in stance_ground_points.items():
+            r = self.residual(height_map, point)
+            if not math.isfinite(r):
+                continue
+            x, y = float(point[0]), float(point[1])
+            found[leg] = (x, y, r)
+            last = self._last_feet.get(leg)
+            if last is not None and math.hypot(x - last[0], y - last[1]) < 0.5 * res:
+                self._diffs.append(r - last[2])
+        self._last_feet = found
+        if len(found) < p.min_feet:
+            return
+        self._scan_residuals.append([v[2] for v in found.values()])
+        self.scans_checked += 1
+        self.bias_m = float(np.median([r for scan in self._scan_residuals for r in scan]))
+        if len(self._diffs) >= p.min_noise_samples:
+            self.noise_m = _MAD_TO_STD * float(np.median(np.abs(self._diffs))) / math.sqrt(2.0)
+        self._choose()
+
     def add_touchdown(self, height_map: HeightMap, ground_point_in_world) -> float:
-        """Record one touchdown's residual and update the layer; returns the residual (NaN: not counted)."""
+        """Record one touchdown's residual (the map as delivered) and update the layer from the re-registered
+        one; returns the residual as delivered (NaN: not counted)."""
         r = self.residual(height_map, ground_point_in_world)
         if not math.isfinite(r):
             self.missed += 1
             return r
-        self._window.append(r)
         self.residuals.append(r)
-        if len(self._window) >= self.params.min_touchdowns:
-            self._choose(self.rms_recent_m)
+        self._window.append(r - self.correction_m)
+        self._choose()
         return r
 
     @staticmethod
-    def layer_for(rms: float, current: str, params: PerceptionQualityParams) -> str:
-        """The layer an RMS [m] allows, starting from ``current``: down as soon as a threshold is passed, up
-        only once the RMS is ``hysteresis_m`` below it."""
-        p = params
-        h = p.hysteresis_m
+    def layer_for(value: float, current: str, z_only_above: float, blind_above: float, hysteresis: float) -> str:
+        """The layer a measure ``value`` [m] allows, starting from ``current``: down as soon as a threshold is
+        passed, up only once the value is ``hysteresis`` below it."""
         rank = MAP_LAYERS.index(current)
-        if rms > p.blind_above_m:
+        if value > blind_above:
             target = 0
-        elif rms > p.z_only_above_m:
+        elif value > z_only_above:
             target = 1
         else:
             target = 2
         if target > rank:  # going up: the hysteresis band must be cleared
-            up_to = 2 if rms <= p.z_only_above_m - h else 1 if rms <= p.blind_above_m - h else 0
+            up_to = 2 if value <= z_only_above - hysteresis else 1 if value <= blind_above - hysteresis else 0
             target = max(rank, min(target, up_to))
         return MAP_LAYERS[target]
 
-    def _choose(self, rms: float) -> None:
-        new = self.layer_for(rms, self.use, self.params)
+    def allowed(self) -> str:
+        """The layer the measures allow now, from :attr:`use` (hysteresis): the least of the noise's, the
+        touchdown RMS's and (without the re-registration) the bias's; ``initial_use`` until ``min_scans``
+        maps have been checked."""
+        p = self.params
+        if self.scans_checked < p.min_scans:
+            return p.initial_use
+        cur = self.use
+        layers = [2]
+        if self.noise_m is not None:
+            layers.append(
+                MAP_LAYERS.index(
+                    self.layer_for(
+                        self.noise_m, cur, p.noise_z_only_above_m, p.noise_blind_above_m, p.noise_hysteresis_m
+                    )
+                )
+            )
+        if len(self._window) >= p.min_touchdowns:
+            rms = self.rms_recent_m
+            layers.append(MAP_LAYERS.index(self.layer_for(rms, cur, p.z_only_above_m, p.blind_above_m, p.hysteresis_m)))
+        if not p.register_vertically and self.bias_m is not None:
+            layers.append(
+                MAP_LAYERS.index(
+                    self.layer_for(abs(self.bias_m), cur, p.z_only_above_m, p.blind_above_m, p.hysteresis_m)
+                )
+            )
+        return MAP_LAYERS[min(layers)]
+
+    def _choose(self) -> None:
+        new = self.allowed()
         if new != self.use:
             self.use = new
             self.switches += 1
