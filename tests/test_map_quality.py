@@ -158,7 +158,9 @@ def test_touchdown_residuals_pick_a_layer_with_hysteresis():
         q.add_touchdown(flat(0.005), (0.0, 0.0, 0.0))
     assert q.use == "full"
     assert q.switches == 5
-    assert q.rms_all_m == pytest.approx(math.sqrt((2 * 25 + 2 * 64 + 4 * 0.045**2 * 1e4 + 4 * 6.25 + 4 * 0.25) / 16) / 100)
+    assert q.rms_all_m == pytest.approx(
+        math.sqrt((2 * 25 + 2 * 64 + 4 * 0.045**2 * 1e4 + 4 * 6.25 + 4 * 0.25) / 16) / 100
+    )
     q.reset()
     assert (q.use, q.switches, q.residuals, q.bias_m) == ("blind", 0, [], None)
 
