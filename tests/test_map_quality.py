@@ -13,7 +13,13 @@ from quadcrawl.perception import HeightMap
 from quadcrawl.perception.quality import MapQuality
 
 P = PerceptionQualityParams(
-    window_touchdowns=4, min_touchdowns=2, z_only_above_m=0.03, blind_above_m=0.06, hysteresis_m=0.01
+    window_touchdowns=4,
+    min_touchdowns=2,
+    z_only_above_m=0.03,
+    blind_above_m=0.06,
+    hysteresis_m=0.01,
+    min_scans=3,
+    min_noise_samples=8,
 )
 FEET = {0: (0.4, 0.2, 0.0), 1: (0.4, -0.2, 0.0), 2: (-0.4, 0.2, 0.0), 3: (-0.4, -0.2, 0.0)}  # ground at z = 0
 
@@ -27,7 +33,7 @@ def noisy(z: float, std: float, rng: np.random.Generator) -> HeightMap:
     return m.with_heights(m.heights + rng.normal(0.0, std, m.heights.shape))
 
 
-def checked(params: PerceptionQualityParams = P, z: float = 0.0, scans: int = 4) -> MapQuality:
+def checked(params: PerceptionQualityParams = P, z: float = 0.0, scans: int = 6) -> MapQuality:
     q = MapQuality(params)
     for _ in range(scans):
         q.check_scan(flat(z), FEET)
@@ -47,11 +53,13 @@ def test_residual_is_map_minus_touchdown_height():
 def test_blind_until_the_map_was_checked_against_the_feet():
     q = MapQuality(P)
     assert q.use == "blind"
-    for k in range(P.min_scans - 1):
+    for k in range(2):
         q.check_scan(flat(), FEET)
         assert q.use == "blind", k
-    q.check_scan(flat(), {0: FEET[0]})  # one foot: fewer than min_feet, not a check
-    assert q.use == "blind" and q.scans_checked == P.min_scans - 1
+    q.check_scan(flat(), {0: FEET[0]})  # one foot: fewer than min_feet, not a check (one difference)
+    assert q.use == "blind" and q.scans_checked == 2
+    q.check_scan(flat(), FEET)  # three maps checked, but 6 differences: the noise not measured yet
+    assert q.use == "blind" and q.scans_checked == 3 and q.noise_m is None
     q.check_scan(flat(), FEET)
     assert q.use == "full" and q.switches == 1
     assert q.bias_m == 0.0 and q.noise_m == 0.0

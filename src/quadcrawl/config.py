@@ -317,7 +317,8 @@ class PerceptionQualityParams(Schema, path="controller.perception_quality"):
     picks a layer, the least of them is used: full (eqs. 14-16) below the ``z_only_above`` threshold, z_only
     (eq. 14) below the ``blind_above`` one, blind (IV-A) above; a layer is left for a better one only once the
     measure is ``hysteresis_m`` (noise: ``noise_hysteresis_m``) below the threshold. Until ``min_scans`` maps
-    have been checked against the feet, auto is ``initial_use`` (blind). With ``register_vertically`` (more
+    have been checked against the feet and ``min_noise_samples`` differences measured its noise, auto is
+    ``initial_use`` (blind). With ``register_vertically`` (more
     than the paper) auto shifts the map by the measured bias before using it, so a constant offset or a
     vertical drift is corrected rather than thrown away; the bias then picks no layer (without it, |bias|
     does, at the touchdown thresholds). Pure vision is never corrected. A map older than its latency and a
@@ -340,8 +341,10 @@ class PerceptionQualityParams(Schema, path="controller.perception_quality"):
     min_scans: int = param(3, ge=1, doc="maps checked against the stance feet before auto uses a map")
     min_feet: int = param(2, ge=1, doc="stance-foot residuals a map needs to count as checked")
     bias_scans: int = param(2, ge=1, doc="scans whose stance-foot residuals make the bias (their median)")
-    noise_window: int = param(40, ge=2, doc="stance-foot scan-to-scan differences in the noise estimate")
-    min_noise_samples: int = param(6, ge=1, doc="differences needed before the noise estimate counts")
+    noise_window: int = param(60, ge=2, doc="stance-foot scan-to-scan differences in the noise estimate")
+    min_noise_samples: int = param(
+        20, ge=1, doc="differences needed before the noise estimate counts (and auto uses a map)"
+    )
     noise_z_only_above_m: float = param(0.01, unit="m", gt=0.0, doc="map noise above which auto drops full to z_only")
     noise_blind_above_m: float = param(0.014, unit="m", gt=0.0, doc="map noise above which auto drops to blind")
     noise_hysteresis_m: float = param(0.003, unit="m", ge=0.0, doc="how far below a noise threshold to go back up")

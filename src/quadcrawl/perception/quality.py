@@ -24,7 +24,8 @@ With ``register_vertically`` the map auto uses is shifted by the measured bias (
 a vertical offset or drift is corrected instead of thrown away. Pure vision never is (a bad map must show
 that it fails, the paper's point). Each measure picks a layer through thresholds with hysteresis
 (:meth:`MapQuality.layer_for`); the least of them is the use. Before ``min_scans`` maps have been checked the
-use is ``initial_use`` (blind): the map is not trusted before the feet have seen it. Parameters:
+use is ``initial_use`` (blind), and until ``min_noise_samples`` differences have measured the noise: the map
+is not trusted before the feet have seen it. Parameters:
 :class:`~quadcrawl.config.PerceptionQualityParams`.
 """
 
@@ -167,20 +168,16 @@ class MapQuality:
     def allowed(self) -> str:
         """The layer the measures allow now, from :attr:`use` (hysteresis): the least of the noise's, the
         touchdown RMS's and (without the re-registration) the bias's; ``initial_use`` until ``min_scans``
-        maps have been checked."""
+        maps have been checked and the noise is measured."""
         p = self.params
-        if self.scans_checked < p.min_scans:
+        if self.scans_checked < p.min_scans or self.noise_m is None:
             return p.initial_use
         cur = self.use
-        layers = [2]
-        if self.noise_m is not None:
-            layers.append(
-                MAP_LAYERS.index(
-                    self.layer_for(
-                        self.noise_m, cur, p.noise_z_only_above_m, p.noise_blind_above_m, p.noise_hysteresis_m
-                    )
-                )
+        layers = [
+            MAP_LAYERS.index(
+                self.layer_for(self.noise_m, cur, p.noise_z_only_above_m, p.noise_blind_above_m, p.noise_hysteresis_m)
             )
+        ]
         if len(self._window) >= p.min_touchdowns:
             rms = self.rms_recent_m
             layers.append(MAP_LAYERS.index(self.layer_for(rms, cur, p.z_only_above_m, p.blind_above_m, p.hysteresis_m)))
