@@ -20,6 +20,7 @@ P = PerceptionQualityParams(
     hysteresis_m=0.01,
     min_scans=3,
     min_noise_samples=8,
+    trim_touchdowns=0,
 )
 FEET = {0: (0.4, 0.2, 0.0), 1: (0.4, -0.2, 0.0), 2: (-0.4, 0.2, 0.0), 3: (-0.4, -0.2, 0.0)}  # ground at z = 0
 
@@ -171,6 +172,17 @@ def test_touchdown_residuals_pick_a_layer_with_hysteresis():
     )
     q.reset()
     assert (q.use, q.switches, q.residuals, q.bias_m) == ("blind", 0, [], None)
+
+
+def test_one_large_touchdown_residual_is_trimmed_two_are_not():
+    q = checked(PerceptionQualityParams(min_scans=3, min_noise_samples=8))  # window 8, trim 1, 3.5 / 4.5 cm
+    for _ in range(7):
+        q.add_touchdown(flat(0.0), (0.0, 0.0, -0.005))
+    q.add_touchdown(flat(0.0), (0.0, 0.0, 0.146))  # a foot on a nose: -14.6 cm
+    assert q.rms_recent_m == pytest.approx(0.005) and q.use == "full"
+    q.add_touchdown(flat(0.0), (0.0, 0.0, 0.146))  # again: a map error, not one foot
+    assert q.rms_recent_m == pytest.approx(math.sqrt((6 * 0.005**2 + 0.146**2) / 7))
+    assert q.use == "blind"
 
 
 def test_touchdown_residuals_are_judged_after_the_registration():

@@ -313,7 +313,9 @@ class PerceptionQualityParams(Schema, path="controller.perception_quality"):
     map (the median of the last ``bias_scans`` scans' residuals: an offset or a drift shows within one scan)
     and its noise (the same stance foot's residual from one scan to the next: 1.4826 median |dr| / sqrt 2 over
     the last ``noise_window`` differences, a static foot sees only the map's white noise). (2) At every
-    touchdown: the RMS of the last ``window_touchdowns`` residuals (after the re-registration). Each measure
+    touchdown: the RMS of the last ``window_touchdowns`` residuals (after the re-registration) less the
+    ``trim_touchdowns`` largest (on a clean map a foot that came down on the nose of the step it left gave
+    -14.6 cm once on ``stairs``: alone it dropped auto to blind for 8 touchdowns mid-flight). Each measure
     picks a layer, the least of them is used: full (eqs. 14-16) below the ``z_only_above`` threshold, z_only
     (eq. 14) below the ``blind_above`` one, blind (IV-A) above; a layer is left for a better one only once the
     measure is ``hysteresis_m`` (noise: ``noise_hysteresis_m``) below the threshold. Until ``min_scans`` maps
@@ -332,6 +334,9 @@ class PerceptionQualityParams(Schema, path="controller.perception_quality"):
 
     window_touchdowns: int = param(8, ge=1, doc="touchdowns in the quality's RMS (two crawl cycles)")
     min_touchdowns: int = param(3, ge=1, doc="touchdown residuals needed before they change the layer")
+    trim_touchdowns: int = param(
+        1, ge=0, doc="largest touchdown residuals left out of the window's RMS (a foot come down on a step's nose)"
+    )
     z_only_above_m: float = param(0.035, unit="m", gt=0.0, doc="touchdown RMS above which auto drops full to z_only")
     blind_above_m: float = param(0.045, unit="m", gt=0.0, doc="touchdown RMS above which auto drops to blind")
     hysteresis_m: float = param(0.01, unit="m", ge=0.0, doc="how far below a threshold the RMS must be to go back up")

@@ -17,8 +17,9 @@ Two checks (ours, more than the paper):
   *noise* is 1.4826 median |r_k - r_(k-1)| / sqrt 2 over the last ``noise_window`` differences (robust to
   the drift's steps). Offset and drift are a bias, noise a spread: they are told apart.
 - **Every touchdown** (:meth:`MapQuality.add_touchdown`): the RMS of the last ``window_touchdowns``
-  residuals, after the re-registration below (a horizontal registration error shows here, where the
-  terrain has edges).
+  residuals, after the re-registration below, less the ``trim_touchdowns`` largest (a horizontal
+  registration error shows here, where the terrain has edges, at more than one touchdown; a single foot
+  come down on a step's nose is not the map's error).
 
 With ``register_vertically`` the map auto uses is shifted by the measured bias (:meth:`MapQuality.registered`):
 a vertical offset or drift is corrected instead of thrown away. Pure vision never is (a bad map must show
@@ -77,9 +78,15 @@ class MapQuality:
 
     @property
     def rms_recent_m(self) -> float | None:
-        """RMS [m] of the (re-registered) touchdown residuals in the window."""
-        w = self._window
-        return math.sqrt(sum(r * r for r in w) / len(w)) if w else None
+        """RMS [m] of the (re-registered) touchdown residuals in the window, less its ``trim_touchdowns``
+        largest (all of them while the window holds no more than that)."""
+        w = sorted(r * r for r in self._window)
+        if not w:
+            return None
+        trim = self.params.trim_touchdowns
+        if len(w) > trim:
+            w = w[: len(w) - trim]
+        return math.sqrt(sum(w) / len(w))
 
     @property
     def rms_all_m(self) -> float | None:
