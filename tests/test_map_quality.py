@@ -213,3 +213,21 @@ def test_params_are_checked():
         PerceptionQualityParams(noise_z_only_above_m=0.02, noise_blind_above_m=0.01)
     with pytest.raises(ConfigError, match="noise_hysteresis_m"):
         PerceptionQualityParams(noise_hysteresis_m=0.05)
+
+
+def test_the_controller_hands_auto_the_registered_map_and_vision_the_map_as_delivered():
+    from quadcrawl.controller import build_controller
+
+    m = flat(0.05)
+    vision = build_controller(perception_mode="vision")
+    auto = build_controller(perception_mode="auto", robot=vision.robot)
+    for ctrl in (vision, auto):
+        for _ in range(6):
+            ctrl.map_quality.check_scan(m, FEET)  # the feet at z = 0: bias 5 cm
+    assert auto._map_view(None) is None
+    view = vision._map_view(m)
+    assert view.use == "full" and view.height_map is m  # pure vision is never corrected
+    view = auto._map_view(m)
+    assert view.use == "full" and view.height_map.height(0.0, 0.0) == pytest.approx(0.0)
+    fresh = build_controller(perception_mode="auto", robot=vision.robot)
+    assert fresh._map_view(m) is None  # not checked against the feet yet: blind
