@@ -360,25 +360,13 @@ class PerceptionQualityParams(Schema, path="controller.perception_quality"):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.blind_above_m <= self.z_only_above_m:
-            self.fail(
-                "blind_above_m",
-                f"must exceed z_only_above_m ({self.z_only_above_m:g}), got {self.blind_above_m:g}",
-            )
-        if self.hysteresis_m >= self.z_only_above_m:
-            self.fail(
-                "hysteresis_m", f"must be below z_only_above_m ({self.z_only_above_m:g}), got {self.hysteresis_m:g}"
-            )
-        if self.noise_blind_above_m <= self.noise_z_only_above_m:
-            self.fail(
-                "noise_blind_above_m",
-                f"must exceed noise_z_only_above_m ({self.noise_z_only_above_m:g}), got {self.noise_blind_above_m:g}",
-            )
-        if self.noise_hysteresis_m >= self.noise_z_only_above_m:
-            self.fail(
-                "noise_hysteresis_m",
-                f"must be below noise_z_only_above_m ({self.noise_z_only_above_m:g}), got {self.noise_hysteresis_m:g}",
-            )
+        for prefix in ("", "noise_"):  # the touchdown RMS's band and the noise's band
+            low, high, hyst = (f"{prefix}{n}" for n in ("z_only_above_m", "blind_above_m", "hysteresis_m"))
+            z_only, blind, h = getattr(self, low), getattr(self, high), getattr(self, hyst)
+            if blind <= z_only:
+                self.fail(high, f"must exceed {low} ({z_only:g}), got {blind:g}")
+            if h >= z_only:
+                self.fail(hyst, f"must be below {low} ({z_only:g}), got {h:g}")
 
 
 @dataclass(frozen=True)
