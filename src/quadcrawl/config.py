@@ -346,13 +346,13 @@ class PerceptionQualityParams(Schema, path="controller.perception_quality"):
     min_scans: int = param(3, ge=1, doc="maps checked against the stance feet before auto uses a map")
     min_feet: int = param(2, ge=1, doc="stance-foot residuals a map needs to count as checked")
     bias_scans: int = param(2, ge=1, doc="scans whose stance-foot residuals make the bias (their median)")
-    noise_window: int = param(60, ge=2, doc="stance-foot scan-to-scan differences in the noise estimate")
+    noise_window: int = param(120, ge=2, doc="stance-foot scan-to-scan differences in the noise estimate")
     min_noise_samples: int = param(
         20, ge=1, doc="differences needed before the noise estimate counts (and auto uses a map)"
     )
     noise_z_only_above_m: float = param(0.01, unit="m", gt=0.0, doc="map noise above which auto drops full to z_only")
     noise_blind_above_m: float = param(0.014, unit="m", gt=0.0, doc="map noise above which auto drops to blind")
-    noise_hysteresis_m: float = param(0.003, unit="m", ge=0.0, doc="how far below a noise threshold to go back up")
+    noise_hysteresis_m: float = param(0.004, unit="m", ge=0.0, doc="how far below a noise threshold to go back up")
     register_vertically: bool = param(True, doc="auto shifts the map by its measured bias (ours; vision never)")
     map_timeout_s: float = param(
         0.5, unit="s", gt=0.0, doc="a map older than its latency and a scan period plus this is stale (blind)"
