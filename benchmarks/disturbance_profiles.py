@@ -20,14 +20,10 @@ success rate as the last line. ``--set KEY=VALUE`` (the CLI's syntax) applies to
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import random
-import time
 
-from quadcrawl.sim.runner import RunOptions, run_scenario
-from quadcrawl.sim.scenario import apply_overrides, parse_scenario
+from seeded_runs import run_seeds, seed_parser, select_seeds
 
 KINDS = ("wrench", "payload", "held-push", "random-steps", "cart", "pulley")
 G = 9.81
@@ -102,35 +98,13 @@ def disturbance_profile(seed: int) -> dict:
     return table
 
 
-def run_profile(table: dict, overrides: list[str]) -> dict:
-    """The metrics of one profile (a scenario dict) with the ``--set`` overrides."""
-    scenario = parse_scenario(table, table["name"])
-    if overrides:
-        scenario = apply_overrides(scenario, sets=overrides)
-    return run_scenario(scenario, RunOptions(write_log=False)).metrics
-
-
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--count", type=int, default=12, help="number of profiles")
-    ap.add_argument("--first-seed", type=int, default=0, help="seed of the first profile")
-    ap.add_argument("--kind", choices=KINDS, help="only the seeds of this kind")
+    ap = seed_parser(__doc__, KINDS, 12, "profiles")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a scenario override")
-    ap.add_argument("--json", action="store_true", help="print the summary as JSON on the last line")
     args = ap.parse_args()
-    seeds = range(args.first_seed, args.first_seed + args.count)
-    if args.kind is not None:
-        seeds = [s for s in seeds if KINDS[s % len(KINDS)] == args.kind]
-    ok = 0
-    t0 = time.perf_counter()
-    for seed in seeds:
-        table = disturbance_profile(seed)
-        m = run_profile(table, args.set)
-        ok += bool(m["success"])
-        row = {
-            "seed": seed,
-            "success": m["success"],
-            "fell": m["fell"],
+
+    def row(seed: int, table: dict, m: dict) -> dict:
+        return {
             "disturbance": table["disturbance"],
             "terrain": table.get("terrain", []),
             "vx": table["command"]["vx"],
@@ -140,9 +114,9 @@ def main() -> None:
             "grf_tracking_rms_n": m["grf_tracking_rms_n"],
             "max_torque_ratio": m["max_torque_ratio"],
         }
-        print(json.dumps(row), flush=True)
-    summary = {"profiles": len(seeds), "succeeded": ok, "wall_s": round(time.perf_counter() - t0, 1)}
-    print(json.dumps(summary) if args.json else f"{ok}/{len(seeds)} profiles succeeded ({summary})")
+
+    seeds = select_seeds(args.first_seed, args.count, KINDS, args.kind)
+    run_seeds(seeds, disturbance_profile, row, "profiles", args.json, args.set)
 
 
 if __name__ == "__main__":

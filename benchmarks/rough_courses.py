@@ -15,16 +15,13 @@ JSON line per course and the success rate as the last line. tests/test_rough_cou
 
 from __future__ import annotations
 
-import argparse
-import json
 import random
-import time
 import tomllib
 from importlib import resources
 
+from seeded_runs import run_seeds, run_table, seed_parser, select_seeds
+
 from quadcrawl.config import ControllerParams
-from quadcrawl.sim.runner import RunOptions, run_scenario
-from quadcrawl.sim.scenario import parse_scenario
 
 KINDS = ("steps", "stairs-up", "stairs-down", "ramps")
 RAMP_START_KIND = "ramp-22"  # the built-in 22 deg ramp from perturbed starts (see ramp_start)
@@ -101,34 +98,16 @@ def ramp_start(seed: int) -> dict:
 
 def run_course(table: dict) -> dict:
     """The metrics of one course (a scenario dict)."""
-    return run_scenario(parse_scenario(table, table["name"]), RunOptions(write_log=False)).metrics
+    return run_table(table)
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--count", type=int, default=10, help="number of courses")
-    ap.add_argument("--first-seed", type=int, default=0, help="seed of the first course")
-    ap.add_argument(
-        "--kind",
-        choices=(*KINDS, RAMP_START_KIND),
-        help=f"only the seeds of this kind; {RAMP_START_KIND}: the built-in ramp from perturbed starts",
-    )
-    ap.add_argument("--json", action="store_true", help="print the summary as JSON on the last line")
+    ap = seed_parser(__doc__, (*KINDS, RAMP_START_KIND), 10, "courses")
     args = ap.parse_args()
-    seeds = range(args.first_seed, args.first_seed + args.count)
     make = ramp_start if args.kind == RAMP_START_KIND else rough_course
-    if args.kind in KINDS:
-        seeds = [s for s in seeds if KINDS[s % len(KINDS)] == args.kind]
-    ok = 0
-    t0 = time.perf_counter()
-    for seed in seeds:
-        table = make(seed)
-        m = run_course(table)
-        ok += bool(m["success"])
-        row = {
-            "seed": seed,
-            "success": m["success"],
-            "fell": m["fell"],
+
+    def row(seed: int, table: dict, m: dict) -> dict:
+        return {
             "terrain": table["terrain"],
             "vx": table["command"]["vx"],
             "start": table["start"],
@@ -137,9 +116,9 @@ def main() -> None:
             "reflexes": m["reflexes"],
             "max_torque_ratio": m["max_torque_ratio"],
         }
-        print(json.dumps(row), flush=True)
-    summary = {"courses": len(seeds), "succeeded": ok, "wall_s": round(time.perf_counter() - t0, 1)}
-    print(json.dumps(summary) if args.json else f"{ok}/{len(seeds)} courses succeeded ({summary})")
+
+    seeds = select_seeds(args.first_seed, args.count, KINDS, args.kind)
+    run_seeds(seeds, make, row, "courses", args.json)
 
 
 if __name__ == "__main__":

@@ -17,14 +17,10 @@ course and the success rate as the last line.
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import random
-import time
 
-from quadcrawl.sim.runner import RunOptions, run_scenario
-from quadcrawl.sim.scenario import parse_scenario
+from seeded_runs import run_seeds, seed_parser, select_seeds
 
 KINDS = ("up-down", "turn-left", "turn-right", "degraded")
 DEGRADATIONS = ("noise_std_m", "drift_m_per_step", "offset_m", "dropout", "latency_s", "xy_drift_m_per_step")
@@ -105,32 +101,13 @@ def stairs_course(seed: int, perception: str | None = None) -> dict:
     return table
 
 
-def run_course(table: dict) -> dict:
-    """The metrics of one course (a scenario dict)."""
-    return run_scenario(parse_scenario(table, table["name"]), RunOptions(write_log=False)).metrics
-
-
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--count", type=int, default=8, help="number of courses")
-    ap.add_argument("--first-seed", type=int, default=0, help="seed of the first course")
-    ap.add_argument("--kind", choices=KINDS, help="only the seeds of this kind")
+    ap = seed_parser(__doc__, KINDS, 8, "courses")
     ap.add_argument("--perception", choices=("blind", "vision", "auto"), help="force this perception mode")
-    ap.add_argument("--json", action="store_true", help="print the summary as JSON on the last line")
     args = ap.parse_args()
-    seeds = range(args.first_seed, args.first_seed + args.count)
-    if args.kind is not None:
-        seeds = [s for s in seeds if KINDS[s % len(KINDS)] == args.kind]
-    ok = 0
-    t0 = time.perf_counter()
-    for seed in seeds:
-        table = stairs_course(seed, args.perception)
-        m = run_course(table)
-        ok += bool(m["success"])
-        row = {
-            "seed": seed,
-            "success": m["success"],
-            "fell": m["fell"],
+
+    def row(seed: int, table: dict, m: dict) -> dict:
+        return {
             "terrain": table["terrain"],
             "command": table["command"],
             "perception": table["perception"],
@@ -140,9 +117,9 @@ def main() -> None:
             "perception_metrics": m.get("perception"),
             "max_torque_ratio": m["max_torque_ratio"],
         }
-        print(json.dumps(row), flush=True)
-    summary = {"courses": len(seeds), "succeeded": ok, "wall_s": round(time.perf_counter() - t0, 1)}
-    print(json.dumps(summary) if args.json else f"{ok}/{len(seeds)} courses succeeded ({summary})")
+
+    seeds = select_seeds(args.first_seed, args.count, KINDS, args.kind)
+    run_seeds(seeds, lambda seed: stairs_course(seed, args.perception), row, "courses", args.json)
 
 
 if __name__ == "__main__":
