@@ -23,12 +23,11 @@ def test_two_steps_of_14_cm_with_vision_and_the_stair_mode() -> None:
 
 
 @pytest.mark.slow
-def test_the_stairs_scenario_reaches_its_goal_and_blind_does_not() -> None:
-    """`quadcrawl run stairs`: 4 up, a landing, 4 down, goal past the bottom (90 s measured, 6 step reflexes);
-    blind on the same stairs falls on the first steps (x = 1.1 m measured)."""
+def test_the_stairs_scenario_reaches_its_goal() -> None:
+    """`quadcrawl run stairs`: 4 up, a landing, 4 down, goal past the bottom (90 s measured, 6 step reflexes).
+    Blind on the same stairs fell on the first steps with the ZMP shift clamped at 0.15 m (x = 1.1 m) and
+    reached the goal with the 0.02 m clamp: what blind does here is measured (experiment stairs), not pinned."""
     scn = load_scenario("stairs")
     m = run_scenario(scn, RunOptions(write_log=False)).metrics
     assert m["success"] and m["perception"]["mode"] == "vision", m["warnings"]
     assert m["reflexes"]["step"] <= 12
-    blind, _, _ = run_stairs(StairsCourse(), "blind", "auto")
-    assert not blind["success"]
