@@ -42,6 +42,7 @@ import numpy as np
 import pinocchio as pin
 
 from quadcrawl.config import DisturbanceObserverParams
+from quadcrawl.mathx.rotations import cross
 from quadcrawl.robot.model import RobotModel
 
 __all__ = ["DisturbanceObserver", "WrenchObserver", "contact_weights", "known_wrench"]
@@ -65,7 +66,7 @@ def known_wrench(
     r = np.asarray(feet_pos, dtype=float) - np.asarray(com, dtype=float)
     w = np.empty(6)
     w[:3] = mass * np.asarray(gravity, dtype=float) + f.sum(axis=0)
-    w[3:] = np.cross(r, f).sum(axis=0)
+    w[3:] = cross(r, f).sum(axis=0)  # the same products as np.cross, without its overhead
     return w
 
 
@@ -142,7 +143,7 @@ class WrenchObserver:
             w_b = np.concatenate((Rt @ w_known[:3], Rt @ w_known[3:]))
             om_b = Rt @ np.asarray(omega, dtype=float)
             # eq. (36): d/dt (I v) = W_known + W_ext - v x* I v, the last term [w x p ; w x k] in trunk axes
-            rate = w_b - np.concatenate((np.cross(om_b, h_b[:3]), np.cross(om_b, h_b[3:])))
+            rate = w_b - np.concatenate((cross(om_b, h_b[:3]), cross(om_b, h_b[3:])))
             h_m = h_b
         else:
             rate = np.asarray(w_known, dtype=float)

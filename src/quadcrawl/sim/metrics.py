@@ -104,6 +104,7 @@ class MetricsRecorder(Observer):
         self._inv_limits = 1.0 / self._ctrl.limits
         self._demands = np.empty((_DEMAND_BLOCK_TICKS, 12))  # this block's torque demands [Nm], one row a tick
         self._n_demands = 0
+        self._disturbed = bool(self.scenario.disturbance)
         self._start_xy = loop.world.start_pos[:2].copy()
         self._max_ratio = 0.0
         self._saturated_ticks = 0
@@ -163,7 +164,8 @@ class MetricsRecorder(Observer):
         s["grf_des"].append(out.grf.copy())
         s["grf_true"].append(foot_force)
         s["contacts"].append(ctrl.state.contacts.copy())
-        wrench_true = true_wrench_at_com(world, com)
+        # without a disturbance the truth is zero (the world's sum would be, term by term)
+        wrench_true = true_wrench_at_com(world, com) if self._disturbed else _NO_WRENCH
         s["dist_force"].append(wrench_true[:3].copy())  # forces and ropes
         s["wrench_true"].append(wrench_true)
         est = ctrl.state.external_wrench
@@ -296,6 +298,8 @@ class MetricsRecorder(Observer):
 
 
 _NO_ESTIMATE = np.full(6, np.nan)
+_NO_WRENCH = np.zeros(6)  # the truth of a world without any disturbance (read-only, shared)
+_NO_WRENCH.flags.writeable = False
 _NO_ESTIMATE.flags.writeable = False
 
 

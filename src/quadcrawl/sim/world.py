@@ -15,7 +15,7 @@ import numpy as np
 from quadcrawl.config import SIM_DT
 from quadcrawl.errors import ScenarioError
 from quadcrawl.interface import JointReadings, Sensors
-from quadcrawl.mathx.rotations import quat_xyzw_to_matrix
+from quadcrawl.mathx.rotations import cross, quat_xyzw_to_matrix
 from quadcrawl.robot.bounds import trunk_bounding_box
 from quadcrawl.robot.description import load_description
 from quadcrawl.robot.mjcf import add_robot
@@ -210,11 +210,11 @@ class World:
         com = data.subtree_com[self.trunk_body]
         xf = data.xfrc_applied[self.trunk_body]
         force = xf[:3].copy()
-        torque = xf[3:].copy() + np.cross(data.xipos[self.trunk_body] - com, xf[:3])
+        torque = xf[3:].copy() + cross(data.xipos[self.trunk_body] - com, xf[:3])
         for body in self.bodies:
             p, f = body.force_on_trunk(data)
             force += f
-            torque += np.cross(p - com, f)
+            torque += cross(p - com, f)
         return np.concatenate([force, torque])
 
     # -- what an observer of the experiment measures (truth, never given to the controller) --------------
