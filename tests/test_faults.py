@@ -445,6 +445,9 @@ def test_nominal_runs_see_no_fault() -> None:
 def test_no_false_positive_in_the_built_in_scenarios(name: str) -> None:
     data = scenario_to_dict(load_scenario(name))
     data["duration_s"] = min(data["duration_s"], 40.0)
+    for dist in data.get("disturbance", []):  # a cart's loads must fall inside the (shortened) run
+        if "loads" in dist:
+            dist["loads"] = [load for load in dist["loads"] if load[0] < data["duration_s"]]
     m = run_scenario(parse_scenario(data, name), RunOptions(write_log=False)).metrics
     assert m["safe_stop"] is None and m["sensor_faults"] == [], m["sensor_faults"]
 
