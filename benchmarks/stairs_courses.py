@@ -24,7 +24,6 @@ from seeded_runs import run_seeds, seed_parser, select_seeds
 
 KINDS = ("up-down", "turn-left", "turn-right", "degraded")
 DEGRADATIONS = ("noise_std_m", "drift_m_per_step", "offset_m", "dropout", "latency_s", "xy_drift_m_per_step")
-WAYPOINT_PASS_M = 0.3  # DESIGN.md: a waypoint is passed within 0.3 m
 
 
 def _draw_degradation(r: random.Random) -> dict:
@@ -72,7 +71,6 @@ def stairs_course(seed: int, perception: str | None = None) -> dict:
     }
     flight = {"type": "stairs", "x": x0, "rise": rise, "tread": tread, "count": n, "width": 1.6}
     table: dict = {"name": f"stairs-{seed}-{kind}", "start": start}
-    mode = "vision"
     if kind.startswith("turn"):
         turn = round(r.uniform(60.0, 90.0), 1) * (1.0 if kind == "turn-left" else -1.0)
         waypoints = turning_waypoints(x0, tread, n, turn)
@@ -90,9 +88,7 @@ def stairs_course(seed: int, perception: str | None = None) -> dict:
         table["terrain"] = [{**flight, "direction": "up"}, {**flight, "x": x_down, "direction": "down"}]
         table["command"] = {"vx": vx}
         table["goal"] = {"x_m": goal}
-    table["perception"] = {"mode": mode}
-    if kind == "degraded":
-        table["perception"] = {"mode": "auto", **_draw_degradation(r)}
+    table["perception"] = {"mode": "auto", **_draw_degradation(r)} if kind == "degraded" else {"mode": "vision"}
     if perception is not None:
         table["perception"]["mode"] = perception
     if table["perception"]["mode"] != "blind":
