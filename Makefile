@@ -15,10 +15,10 @@ demo: $(STAMP)  ## HyQ crosses the template course of Fig. 2 blind, with a video
 	$(VENV)/bin/quadcrawl run template --video --out runs/demo
 
 test: $(STAMP)  ## the CI suite: everything but the long simulations marked slow
-	$(VENV)/bin/python -m pytest -m "not slow" -q
+	$(VENV)/bin/python -m pytest -m "not slow" -q -n auto
 
 test-all: $(STAMP)  ## every test, long simulations included
-	$(VENV)/bin/python -m pytest -q
+	$(VENV)/bin/python -m pytest -q -n auto
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
