@@ -1,22 +1,27 @@
-"""Robustness of the blind crawl on random courses of the template's kinds (Fig. 2).
+"""Robustness of the blind crawl on random courses of the template's kinds (Fig. 2): the course generator of
+the sweep ``sweeps/template_variants.toml``.
 
 Each variant draws its own ramp angles, step heights, stone field (count, diameter range, length) and bricks
-from the variant's seed, builds the scenario as a TOML-equivalent dict, validates it like a user's file and
-runs it headless. Prints one JSON line per variant and the success rate as the last line.
+from the variant's seed and builds the scenario as a TOML-equivalent table; the sweep validates it like a
+user's file and runs it headless, one row per variant in ``runs.parquet``, the success rate in
+``summary.md``::
 
-    python benchmarks/template_variants.py --count 10 --first-seed 1000 [--json]
+    quadcrawl sweep sweeps/template_variants.toml [--workers N] [--ray local] [--out DIR]
+    python benchmarks/template_variants.py [--workers N] [--out DIR]   # the same
+
+A generator rather than per-key draws in the sweep file: the course's geometry depends on its draws (where the
+step down, the ramp down, the bricks, the goal and the duration lie follows the stone field's drawn length and
+the drawn speed), which independent draws of scenario keys cannot say without an expression language.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import time
+import sys
+from pathlib import Path
 
 import numpy as np
 
-from quadcrawl.sim.runner import RunOptions, run_scenario
-from quadcrawl.sim.scenario import parse_scenario
+SWEEP = Path(__file__).resolve().parents[1] / "sweeps" / "template_variants.toml"
 
 
 def variant(seed: int) -> dict:
@@ -66,43 +71,12 @@ def variant(seed: int) -> dict:
     }
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--count", type=int, default=10, help="number of variants")
-    ap.add_argument("--first-seed", type=int, default=1000, help="seed of the first variant")
-    ap.add_argument("--json", action="store_true", help="print the summary as JSON on the last line")
-    args = ap.parse_args()
-    ok = 0
-    t0 = time.perf_counter()
-    for k in range(args.count):
-        seed = args.first_seed + k
-        data = variant(seed)
-        scn = parse_scenario(data, data["name"])
-        m = run_scenario(scn, RunOptions(write_log=False)).metrics
-        ok += bool(m["success"])
-        row = {
-            "seed": seed,
-            "success": m["success"],
-            "fell": m["fell"],
-            "x": m["final_pose"]["x"],
-            "angles_deg": [data["terrain"][0]["angle_deg"], data["terrain"][4]["angle_deg"]],
-            "steps_m": [data["terrain"][1]["height"], data["terrain"][3]["height"]],
-            "stones": [data["terrain"][2]["count"], data["terrain"][2]["diameter"]],
-            "vx": data["command"]["vx"],
-            "max_torque_ratio": m["max_torque_ratio"],
-            "reflexes": m["reflexes"],
-            "warnings": m["warnings"][:3],
-            "realtime_factor": m["realtime_factor"],
-        }
-        print(json.dumps(row), flush=True)
-    summary = {
-        "variants": args.count,
-        "succeeded": ok,
-        "success_rate": ok / max(args.count, 1),
-        "wall_s": round(time.perf_counter() - t0, 1),
-    }
-    print(json.dumps(summary) if args.json else f"{ok}/{args.count} variants succeeded ({summary})")
+def main() -> int:
+    """Run ``sweeps/template_variants.toml``; the arguments are ``quadcrawl sweep``'s (--workers, --ray, --out)."""
+    from quadcrawl.cli import main as cli
+
+    return cli(["sweep", str(SWEEP), *sys.argv[1:]])
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

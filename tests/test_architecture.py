@@ -24,7 +24,7 @@ LAYERS = [
     {"control"},
     {"controller"},
     {"sim"},
-    {"experiments", "bench"},
+    {"experiments", "bench", "sweep"},
     {"cli"},
     {"__init__"},
 ]

@@ -1,4 +1,4 @@
-"""Command line: ``quadcrawl run | list | bench | experiment | view``. A thin layer over factory functions.
+"""Command line: ``quadcrawl run | list | bench | experiment | sweep | view``. A thin layer over factory functions.
 
 Exit status: 0 success, 1 the scenario's success criteria failed, 2 bad input (one line on stderr).
 """
@@ -101,6 +101,20 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("name", help="experiment name, or 'all'")
     e.add_argument("--out", type=Path, default=Path("runs/experiments"), help="output folder")
 
+    w = sub.add_parser(
+        "sweep",
+        help="run a sweep: a scenario over seeds, grids and random draws, on a process pool or Ray",
+        description="Run every run of a sweep file (seeds x grid, draws per seed) headless. Writes "
+        "DIR/runs.parquet (a row per run, metrics flattened with dots), DIR/summary.md and DIR/plots/; "
+        "an interrupted sweep resumes from DIR/runs.jsonl. Exit 0 when every run executed, 1 when some "
+        "crashed, 2 for bad input.",
+    )
+    w.add_argument("spec", type=Path, help="sweep TOML file (see sweeps/ and the README's 'Sweeps')")
+    w.add_argument("--workers", type=int, help="processes of the local pool, or CPUs of --ray local (default: all)")
+    w.add_argument("--ray", metavar="ADDRESS", help="run on the Ray cluster at ADDRESS; 'local' starts one here")
+    w.add_argument("--out", type=Path, help="output folder (default runs/sweeps/NAME)")
+    w.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+
     v = sub.add_parser("view", help="open the MuJoCo viewer on a scenario (needs a display)")
     v.add_argument("scenario")
     v.add_argument("--seed", type=int)
@@ -197,6 +211,21 @@ def _cmd_experiment(args) -> int:
     return 0 if ok else 1
 
 
+def _cmd_sweep(args) -> int:
+    from quadcrawl.sweep import run_sweep
+
+    res = run_sweep(args.spec, args.out, workers=args.workers, ray=args.ray, progress=not args.quiet)
+    if not args.quiet:
+        ok = [r for r in res.rows if r["status"] == "ok"]
+        print(
+            f"sweep {args.spec}: {len(res.rows)} of {res.total} runs done ({res.executed} now, on {res.executor}), "
+            f"{res.crashed} crashed, {sum(bool(r.get('success')) for r in ok)} of {len(ok)} succeeded; "
+            f"wall time {res.wall_s:.1f} s"
+        )
+        print(f"  wrote {res.out_dir / 'runs.parquet'}, {res.out_dir / 'summary.md'}")
+    return 1 if res.crashed else 0
+
+
 def _cmd_view(args) -> int:
     if sys.platform.startswith("linux") and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         raise QuadcrawlError(
@@ -226,6 +255,7 @@ def main(argv: list[str] | None = None) -> int:
         "list": _cmd_list,
         "bench": _cmd_bench,
         "experiment": _cmd_experiment,
+        "sweep": _cmd_sweep,
         "view": _cmd_view,
     }
     try:
