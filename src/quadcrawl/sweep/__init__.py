@@ -113,7 +113,11 @@ def run_sweep(
     )
     executed = 0
     try:
-        with log_path.open("a", encoding="utf-8") as fh:
+        with log_path.open("a+", encoding="utf-8") as fh:
+            if fh.tell() > 0:
+                fh.seek(fh.tell() - 1)
+                if fh.read(1) != "\n":
+                    fh.write("\n")  # after the line an interruption cut short
             for row in executor.rows(todo):
                 append_row(fh, row)
                 logged[row["key"]] = row

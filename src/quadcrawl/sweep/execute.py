@@ -10,6 +10,7 @@ killed its worker is recorded as crashed and the others run normally.
 from __future__ import annotations
 
 import json
+import logging
 import multiprocessing
 import os
 import time
@@ -169,9 +170,10 @@ class RayExecutor:
                     include_dashboard=False,
                     log_to_driver=False,
                     object_store_memory=100 * 1024 * 1024,
+                    logging_level=logging.WARNING,
                 )
             else:
-                ray.init(address=address, log_to_driver=False)
+                ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
         except Exception as exc:  # a wrong address, a cluster that does not answer
             raise SweepError(f"--ray {address}: cannot start or reach Ray: {type(exc).__name__}: {exc}") from None
         cluster_cpus = int(ray.cluster_resources().get("CPU", 1))
