@@ -317,3 +317,12 @@ def test_a_killed_sweep_resumes_where_it_stopped(tmp_path: Path) -> None:
     assert 1 <= done < 4
     res = run_sweep(spec, out, workers=1, progress=False)
     assert res.executed == 4 - done and len(res.rows) == 4 and res.crashed == 0
+
+
+def test_the_readmes_sweep_example_is_sweeps_quick() -> None:
+    readme = (ROOT / "README.md").read_text()
+    section = readme.split("## Sweeps", 1)[1].split("\n## ", 1)[0]
+    example = tomllib.loads(section.split("```toml\n", 1)[1].split("```", 1)[0])
+    quick = tomllib.loads((ROOT / "sweeps" / "quick.toml").read_text())
+    quick.pop("description")
+    assert example == quick
