@@ -214,7 +214,11 @@ def _cmd_experiment(args) -> int:
 def _cmd_sweep(args) -> int:
     from quadcrawl.sweep import run_sweep
 
-    res = run_sweep(args.spec, args.out, workers=args.workers, ray=args.ray, progress=not args.quiet)
+    try:
+        res = run_sweep(args.spec, args.out, workers=args.workers, ray=args.ray, progress=not args.quiet)
+    except KeyboardInterrupt:
+        print("quadcrawl: interrupted; the finished runs are kept: run the same command to resume", file=sys.stderr)
+        return 130
     if not args.quiet:
         ok = [r for r in res.rows if r["status"] == "ok"]
         print(

@@ -103,6 +103,9 @@ class ProcessExecutor:
         """Rows of ``runs`` on a fresh pool; when the pool breaks, the runs in flight go to ``suspects`` and
         those not started to ``rest``."""
         queue = deque(runs)
+        if not queue:
+            return
+        workers = min(workers, len(queue))
         pending: dict[Any, Run] = {}
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
         try:
@@ -165,7 +168,8 @@ class RayExecutor:
         try:
             if local:
                 cpus = workers or os.cpu_count() or 1
-                ray.init(  # its workers inherit this process's environment (PYTHONPATH, MUJOCO_GL)
+                ray.init(  # a new instance even where one runs; its workers inherit this environment
+                    address="local",
                     num_cpus=cpus,
                     include_dashboard=False,
                     log_to_driver=False,

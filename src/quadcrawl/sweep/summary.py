@@ -127,7 +127,7 @@ def _plot(spec: SweepSpec, key: str, rows: Sequence[Mapping[str, Any]], path: Pa
         ]
         if pts:
             ax2.scatter(*zip(*pts, strict=True), s=14, color=colour, label="succeeded" if success else "failed")
-    if categorical:
+    if categorical or all(label == toml_value(x) for x, label, _ in groups):  # not binned: a tick per value
         for ax in (ax1, ax2):
             ax.set_xticks([g[0] for g in groups], [g[1] for g in groups])
     ax2.set_xlabel(key)
