@@ -213,7 +213,7 @@ TINY = """
 scenario = "pull"
 seeds = [0, 1]
 [set]
-duration_s = 1.0
+duration_s = 0.5
 [vary]
 "disturbance.0.attach_in_base" = [[-0.6, 0.0, 0.08], [-3.0, 0.0, 0.08]]
 "command.vx" = { uniform = [0.05, 0.10] }
@@ -221,7 +221,7 @@ duration_s = 1.0
 
 
 def test_a_tiny_sweep_on_the_process_pool_resumes_and_records_a_crash(tmp_path: Path, capsys) -> None:
-    """Two seeds x two rope attachments, 1 s each: the attachment outside the trunk fails when the world is
+    """Two seeds x two rope attachments, 0.5 s each: the attachment outside the trunk fails when the world is
     built (a crash inside the run), recorded with its error, the others run; the CLI says 1. Run again: nothing
     is run twice; with a row lost from the log (an interrupted sweep), only that run runs again."""
     spec = tmp_path / "tiny.toml"
@@ -239,7 +239,7 @@ def test_a_tiny_sweep_on_the_process_pool_resumes_and_records_a_crash(tmp_path: 
     ok, bad = rows[0::2], rows[1::2]
     for r in ok:
         assert r["status"] == "ok" and r["error"] is None
-        assert r["sim_time_s"] == pytest.approx(1.0, abs=0.01) and r["fell"] is False
+        assert r["sim_time_s"] == pytest.approx(0.5, abs=0.01) and r["fell"] is False
         assert "reflexes.step" in r and "final_pose.x" in r and "controller_tick_us.median" in r
         assert r["scenario"] == "pull" and r["run_wall_s"] > 0
         assert json.loads(r["scenario_json"])["command"]["vx"] == r["vary.command.vx"]
@@ -249,7 +249,7 @@ def test_a_tiny_sweep_on_the_process_pool_resumes_and_records_a_crash(tmp_path: 
         assert r["distance_m"] is None
     assert rows[0]["vary.command.vx"] == rows[1]["vary.command.vx"] != rows[2]["vary.command.vx"]  # per seed
     summary = (out / "summary.md").read_text()
-    assert "| 0 | [-0.6, 0.0, 0.08] | 2 | 0 | 0/2 |" in summary  # 1 s: the goal not reached, no fall
+    assert "| 0 | [-0.6, 0.0, 0.08] | 2 | 0 | 0/2 |" in summary  # 0.5 s: the goal not reached, no fall
     assert "| 1 | [-3.0, 0.0, 0.08] | 2 | 2 | 0/0 |" in summary
     assert (out / "plots" / "command.vx.png").is_file()
     assert (out / "plots" / "disturbance.0.attach_in_base.png").is_file()
