@@ -102,6 +102,7 @@ def test_the_cli_refuses_bad_input_with_status_2_and_one_line(tmp_path: Path, ca
         ([str(bad)], "seeds.count"),
         ([str(tmp_path / "absent.toml")], "file not found"),
         ([str(good), "--workers", "0"], "--workers: 0 must be >= 1"),
+        ([str(good), "--ray", "127.0.0.1:1"], "--ray 127.0.0.1:1: "),  # nothing there (or no Ray installed)
     ]
     for args, named in cases:
         assert main(["sweep", *args, "--out", str(tmp_path / "out")]) == 2

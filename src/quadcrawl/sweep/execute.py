@@ -160,11 +160,13 @@ class RayExecutor:
         try:
             import ray
         except ImportError:
-            raise SweepError("--ray: Ray is not installed (pip install 'quadcrawl[ray]')") from None
+            raise SweepError(f"--ray {address}: Ray is not installed (pip install 'quadcrawl[ray]')") from None
         if workers is not None and workers < 1:
             raise SweepError(f"--workers: {workers} must be >= 1")
         self.ray = ray
         local = address == "local"
+        if not local:
+            _check_reachable(address)
         try:
             if local:
                 cpus = workers or os.cpu_count() or 1
@@ -209,3 +211,17 @@ class RayExecutor:
 
     def close(self) -> None:
         self.ray.shutdown()
+
+
+def _check_reachable(address: str) -> None:
+    """Fail at once, naming the address, where nothing listens at a ``[ray://]host:port`` address (Ray itself
+    waits minutes for a cluster that is not there)."""
+    import socket
+
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        return  # "auto" and other forms Ray resolves itself
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=5.0).close()
+    except OSError as exc:
+        raise SweepError(f"--ray {address}: nothing answers at {host}:{port} ({exc.strerror or exc})") from None
