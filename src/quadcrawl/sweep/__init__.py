@@ -94,8 +94,9 @@ def run_sweep(
     runs = expand(spec)
     out = Path(out_dir) if out_dir is not None else Path("runs") / "sweeps" / spec.name
     out.mkdir(parents=True, exist_ok=True)
-    if Path(spec.source).is_file():
-        shutil.copyfile(spec.source, out / "sweep.toml")
+    copy = out / "sweep.toml"
+    if Path(spec.source).is_file() and not (copy.exists() and copy.samefile(spec.source)):
+        shutil.copyfile(spec.source, copy)  # what was run, beside its results
     log_path = out / LOG_NAME
     logged = read_log(log_path)
     todo = [r for r in runs if r.key not in logged]
