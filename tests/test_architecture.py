@@ -25,6 +25,7 @@ LAYERS = [
     {"controller"},
     {"sim"},
     {"experiments", "bench"},
+    {"report"},
     {"cli"},
     {"__init__"},
 ]

@@ -1,4 +1,4 @@
-"""Command line: ``quadcrawl run | list | bench | experiment | view``. A thin layer over factory functions.
+"""Command line: ``quadcrawl run | list | bench | experiment | report | view``. A thin layer over factory functions.
 
 Exit status: 0 success, 1 the scenario's success criteria failed, 2 bad input (one line on stderr).
 """
@@ -100,6 +100,23 @@ def _parser() -> argparse.ArgumentParser:
     e = sub.add_parser("experiment", help="reproduce a figure or table of the paper")
     e.add_argument("name", help="experiment name, or 'all'")
     e.add_argument("--out", type=Path, default=Path("runs/experiments"), help="output folder")
+    e.add_argument("--quick", action="store_true", help="the experiment's shortened variant, where it has one")
+
+    rp = sub.add_parser(
+        "report",
+        help="run every experiment, the scenario matrix and the bench into one HTML page",
+        description="Run (or reuse fresh results of) every experiment, every built-in scenario and the bench, "
+        "and write DIR/index.html. A stored part is reused when the same sources (hash) made it in the same "
+        "mode. Exit 0 when every part ran, 1 when some failed (the page says which), 2 for bad input.",
+    )
+    rp.add_argument("--out", type=Path, default=Path("runs/report"), help="output folder (default runs/report)")
+    rp.add_argument(
+        "--quick",
+        action="store_true",
+        help="shortened runs (a few minutes): the experiments' quick variants, scenarios and bench cut short",
+    )
+    rp.add_argument("--only", metavar="NAME,...", help="run only these experiments (the others are listed as not run)")
+    rp.add_argument("--scenarios", metavar="NAME,...", help="run only these built-in scenarios in the matrix")
 
     v = sub.add_parser("view", help="open the MuJoCo viewer on a scenario (needs a display)")
     v.add_argument("scenario")
@@ -185,7 +202,7 @@ def _cmd_experiment(args) -> int:
     names = sorted(EXPERIMENTS) if args.name == "all" else [get_experiment(args.name).name]
     ok = True
     for name in names:
-        res = run_experiment(name, args.out)
+        res = run_experiment(name, args.out, quick=args.quick)
         print(f"== {name}: {res.summary}")
         for key, value in res.numbers.items():
             if not isinstance(value, dict | list):  # nested results are in numbers.json
@@ -195,6 +212,23 @@ def _cmd_experiment(args) -> int:
         print(f"  wrote {', '.join(res.files)} (numbers.json holds every measured number)")
         ok = ok and res.passed is not False
     return 0 if ok else 1
+
+
+def _cmd_report(args) -> int:
+    from quadcrawl.experiments import EXPERIMENTS
+    from quadcrawl.report import build_report, check_out_dir, parse_names
+    from quadcrawl.sim.scenario import builtin_scenarios
+
+    only = parse_names(args.only, list(EXPERIMENTS), "--only")  # bad input fails before anything runs
+    scenarios = parse_names(args.scenarios, list(builtin_scenarios()), "--scenarios")
+    check_out_dir(args.out)
+    report, page = build_report(
+        args.out, quick=args.quick, only=only, scenarios=scenarios, progress=lambda s: print(s, file=sys.stderr)
+    )
+    print(f"wrote {page} ({report.wall_s:.0f} s)")
+    for part in report.errors:
+        print(f"  failed: {part.name}: {part.error}")
+    return 1 if report.errors else 0
 
 
 def _cmd_view(args) -> int:
@@ -226,6 +260,7 @@ def main(argv: list[str] | None = None) -> int:
         "list": _cmd_list,
         "bench": _cmd_bench,
         "experiment": _cmd_experiment,
+        "report": _cmd_report,
         "view": _cmd_view,
     }
     try:

@@ -2,8 +2,10 @@
 
 Each experiment module defines one `Experiment` (``EXPERIMENT``) whose ``run(out_dir)`` writes its plots and
 returns an `ExperimentResult`; `run_experiment` gives it a folder ``out_dir/<name>/`` and writes
-``numbers.json`` there. Experiment modules import only numpy at module level (matplotlib inside ``run``), so
-importing this registry stays cheap.
+``numbers.json`` there. An experiment whose full run is long also has a ``quick`` variant (shortened runs, the
+same measurements; ``quadcrawl experiment NAME --quick`` and ``quadcrawl report --quick`` use it): its numbers
+show that the pipeline works, they are not the paper's comparison. Experiment modules import only numpy at
+module level (matplotlib inside ``run``), so importing this registry stays cheap.
 """
 
 from __future__ import annotations
@@ -38,11 +40,13 @@ class ExperimentResult:
 
 @dataclass(frozen=True)
 class Experiment:
-    """A named reproduction: ``run(out_dir)`` writes its files under ``out_dir`` (which exists)."""
+    """A named reproduction: ``run(out_dir)`` writes its files under ``out_dir`` (which exists); ``quick``, where
+    given, is the same experiment on shortened runs (None: ``run`` is already cheap and serves both)."""
 
     name: str
     description: str
     run: Callable[[Path], ExperimentResult]
+    quick: Callable[[Path], ExperimentResult] | None = None
 
 
 # Imported after the classes above: each experiment module imports them from this (partly initialised) package.
@@ -78,16 +82,18 @@ def get_experiment(name: str) -> Experiment:
         raise QuadcrawlError(f"experiment {name!r}: unknown (available: {names})") from None
 
 
-def run_experiment(name: str, out_dir: Path | str) -> ExperimentResult:
-    """Run experiment ``name`` in ``out_dir/name/`` (created) and write ``numbers.json`` there.
+def run_experiment(name: str, out_dir: Path | str, quick: bool = False) -> ExperimentResult:
+    """Run experiment ``name`` (its ``quick`` variant where ``quick`` and it has one) in ``out_dir/name/``
+    (created) and write ``numbers.json`` there.
 
-    numbers.json holds name, numbers, paper, files (relative to that folder where possible), passed and
-    summary. The returned result lists numbers.json among its files.
+    numbers.json holds name, numbers, paper, files (relative to that folder where possible), passed, summary
+    and quick (whether the shortened variant ran). The returned result lists numbers.json among its files.
     """
     exp = get_experiment(name)
     folder = Path(out_dir) / exp.name
     folder.mkdir(parents=True, exist_ok=True)
-    result = exp.run(folder)
+    shortened = quick and exp.quick is not None
+    result = (exp.quick if shortened else exp.run)(folder)
     json_path = folder / "numbers.json"
     files = [*result.files, str(json_path)]
 
@@ -104,6 +110,7 @@ def run_experiment(name: str, out_dir: Path | str) -> ExperimentResult:
         "files": [_rel(p) for p in files],
         "passed": result.passed,
         "summary": result.summary,
+        "quick": shortened,
     }
     json_path.write_text(json.dumps(payload, indent=2, allow_nan=False) + "\n")
     return replace(result, files=files)

@@ -6,16 +6,18 @@ GRF tracking error (the QP's forces against the true contact forces, stacked ove
 tick, its mean and RMS, the ratio off / on (the paper: almost two orders of magnitude), and the CoM's distance
 from its reference (without compensation the virtual model's spring takes the force: f / K_p). The pair is run
 again without the force's white noise, which no observer follows (it sets the floor of the error with
-compensation).
+compensation). The quick variant runs the four cases for 6 s instead of 20 s.
 """
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from quadcrawl.experiments import Experiment, ExperimentResult
+from quadcrawl.experiments.standing_disturbance import QUICK_DURATION_S
 
 __all__ = ["EXPERIMENT", "run"]
 
@@ -63,28 +65,34 @@ def _plot(records: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def run(out_dir: Path) -> ExperimentResult:
-    """Reproduce Fig. 19 into ``out_dir``: ``compensation.png``; returns the numbers."""
-    from quadcrawl.experiments.standing_disturbance import simulate_standing
+def run(out_dir: Path, duration_s: float | None = None) -> ExperimentResult:
+    """Reproduce Fig. 19 into ``out_dir``: ``compensation.png``; returns the numbers. ``duration_s``: simulated
+    time of each standing run (default ``standing_disturbance.DURATION_S``)."""
+    from quadcrawl.experiments.standing_disturbance import DURATION_S, simulate_standing
 
     out_dir = Path(out_dir)
-    records = {case: simulate_standing({**GAINS, "disturbance_compensation": on}) for case, on in CASES.items()}
+    d = DURATION_S if duration_s is None else duration_s
+    records = {
+        case: simulate_standing({**GAINS, "disturbance_compensation": on}, duration_s=d) for case, on in CASES.items()
+    }
     numbers: dict = {case: _numbers(rec) for case, rec in records.items()}
     # the same steps without their white noise (which no observer can follow at 1 kHz: it sets the floor)
     for case, on in CASES.items():
         numbers[f"{case}_noise_free"] = _numbers(
-            simulate_standing({**GAINS, "disturbance_compensation": on}, noise_std_n=0.0)
+            simulate_standing({**GAINS, "disturbance_compensation": on}, duration_s=d, noise_std_n=0.0)
         )
     for suffix in ("", "_noise_free"):
         off, on = numbers[f"without{suffix}"], numbers[f"with{suffix}"]
         numbers[f"ratio_mean{suffix}"] = round(off["grf_error_norm_mean_n"] / on["grf_error_norm_mean_n"], 2)
         numbers[f"ratio_rms{suffix}"] = round(off["grf_error_norm_rms_n"] / on["grf_error_norm_rms_n"], 2)
+    numbers["duration_s"] = d
     png = out_dir / "compensation.png"
     _plot(records, png)
     off, on = numbers["without"], numbers["with"]
     passed = not any(n["fell"] for n in numbers.values() if isinstance(n, dict)) and numbers["ratio_mean"] > 1.0
     summary = (
-        f"GRF tracking error norm: {off['grf_error_norm_mean_n']:.1f} N mean without compensation, "
+        f"{d:g} s standing runs. GRF tracking error norm: {off['grf_error_norm_mean_n']:.1f} N mean without "
+        f"compensation, "
         f"{on['grf_error_norm_mean_n']:.1f} N with (x{numbers['ratio_mean']:.1f}; paper: almost two orders of "
         f"magnitude); without the force's 20 N white noise "
         f"{numbers['without_noise_free']['grf_error_norm_mean_n']:.1f} N vs "
@@ -104,4 +112,5 @@ EXPERIMENT = Experiment(
     name="compensation",
     description="Fig. 19: GRF tracking error with and without the compensation of the estimated wrench (eq. 37)",
     run=run,
+    quick=partial(run, duration_s=QUICK_DURATION_S),
 )

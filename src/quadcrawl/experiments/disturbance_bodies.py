@@ -19,10 +19,15 @@ compensation" / "when the estimation is disabled"):
 
 The true wrench is MuJoCo's own rope tension at the attachment (:meth:`World.external_wrench_truth
 <quadcrawl.sim.world.World.external_wrench_truth>`); the controller never sees it.
+
+The quick variants run the on / off pair only, shortened (``QUICK_WHEELBARROW_S``, ``QUICK_PULL_S``): the
+goals (and the wheelbarrow's loads) lie past the shortened runs, so they have no pass criterion; they show the
+estimate against the truth and the GRF tracking over the first part of each course.
 """
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +41,8 @@ LH = 2  # leg index of LH (LEGS order LF, RF, LH, RH)
 STANCE_LOAD_N = 50.0  # [N] an LH sample counts as loaded stance when its true normal force exceeds this
 STEADY_AFTER_S = 8.0  # [s] the pulley's steady part of the run starts here (the load lifted after 0.2 s)
 CASES = {"on": True, "off": False}  # the observer's estimate used (compensation and ZMP shift) or not
+QUICK_WHEELBARROW_S = 20.0  # [s] the quick variant's runs: the cart pulled to the foot of the ramp
+QUICK_PULL_S = 15.0  # [s] the quick variant's runs: the load lifted and pulled steadily for 7 s
 
 
 def _run(
@@ -133,16 +140,36 @@ def _wheelbarrow_plot(runs: dict[str, tuple[dict, dict]], load_times: list[float
     plt.close(fig)
 
 
-def run_wheelbarrow(out_dir: Path) -> ExperimentResult:
-    """Figs. 20-22 into ``out_dir``: ``wheelbarrow.png``; the numbers with and without compensation."""
+def _shortened(duration_s: float | None) -> tuple[str, ...]:
+    return () if duration_s is None else (f"duration_s={duration_s:g}",)
+
+
+def _quick_summary(duration_s: float, numbers: dict[str, Any], goal_x_m: float) -> str:
+    on, off = numbers["on"], numbers["off"]
+    return (
+        f"quick: {duration_s:g} s runs, the goal at x = {goal_x_m:g} m not in reach (no pass criterion); "
+        f"compensation on: {'fell' if on['fell'] else 'no fall'}, {on['distance_m']:.2f} m, GRF tracking RMS "
+        f"{on['grf_tracking_rms_n']} N, LH p95 Z {on['lh_grf_tracking']['z_p95_n']} N; off: "
+        f"{'fell' if off['fell'] else 'no fall'}, {off['distance_m']:.2f} m, GRF tracking RMS "
+        f"{off['grf_tracking_rms_n']} N, LH p95 Z {off['lh_grf_tracking']['z_p95_n']} N."
+    )
+
+
+def run_wheelbarrow(out_dir: Path, duration_s: float | None = None) -> ExperimentResult:
+    """Figs. 20-22 into ``out_dir``: ``wheelbarrow.png``; the numbers with and without compensation.
+    ``duration_s``: shorten the on / off runs to this (the quick variant: no further cases, no verdict)."""
     from quadcrawl.sim.scenario import load_scenario
 
     scenario = load_scenario("wheelbarrow")
     load_times = [float(t) for t, _kg in scenario.disturbance[0].loads]
-    runs = {case: _run("wheelbarrow", use) for case, use in CASES.items()}
+    runs = {case: _run("wheelbarrow", use, _shortened(duration_s)) for case, use in CASES.items()}
     png = Path(out_dir) / "wheelbarrow.png"
-    _wheelbarrow_plot(runs, load_times, png)
+    _wheelbarrow_plot(runs, [t for t in load_times if duration_s is None or t < duration_s], png)
     numbers = {case: _summary_numbers(m, s) for case, (m, s) in runs.items()}
+    if duration_s is not None:
+        numbers["duration_s"] = duration_s
+        summary = _quick_summary(duration_s, numbers, scenario.goal.x_m)
+        return ExperimentResult("wheelbarrow", numbers, _WHEELBARROW_PAPER, [str(png)], None, summary)
     # compensation (eq. 37) without the ZMP shift (eqs. 38-40): which of the two the result owes to
     numbers["compensation_only"] = _summary_numbers(*_run("wheelbarrow", True, ("controller.zmp_shift=false",)))
     # the same course without the cart: how well the LH GRF is tracked on this ramp with no disturbance at all
@@ -166,14 +193,16 @@ def run_wheelbarrow(out_dir: Path) -> ExperimentResult:
         f"{bare['z_p95_n']} N / X {bare['x_p95_n']} N; compensation without the ZMP shift: "
         f"{'reached' if comp['success'] else 'failed'} ({comp['time_to_goal_s']} s)."
     )
-    paper = {
-        "figures": "Figs. 20-22",
-        "setup": "12 kg wheelbarrow on a rope, 10 kg and 5 kg added, 22 deg ramp; about 13.5 kg carried by the robot",
-        "with_compensation": "climbs the ramp smoothly; LH GRF tracking error always < 40 N (Z) and < 20 N (X)",
-        "without_compensation": "struggles to keep the support polygon from 5 kg of extra load; fails with 15 kg",
-        "ours_differs": "a four-wheeled cart: the robot carries only the rope's vertical component (no 13.5 kg)",
-    }
-    return ExperimentResult("wheelbarrow", numbers, paper, [str(png)], passed, summary)
+    return ExperimentResult("wheelbarrow", numbers, _WHEELBARROW_PAPER, [str(png)], passed, summary)
+
+
+_WHEELBARROW_PAPER = {
+    "figures": "Figs. 20-22",
+    "setup": "12 kg wheelbarrow on a rope, 10 kg and 5 kg added, 22 deg ramp; about 13.5 kg carried by the robot",
+    "with_compensation": "climbs the ramp smoothly; LH GRF tracking error always < 40 N (Z) and < 20 N (X)",
+    "without_compensation": "struggles to keep the support polygon from 5 kg of extra load; fails with 15 kg",
+    "ours_differs": "a four-wheeled cart: the robot carries only the rope's vertical component (no 13.5 kg)",
+}
 
 
 def _pull_plot(runs: dict[str, tuple[dict, dict]], path: Path) -> None:
@@ -193,9 +222,10 @@ def _pull_plot(runs: dict[str, tuple[dict, dict]], path: Path) -> None:
     plt.close(fig)
 
 
-def run_pull(out_dir: Path) -> ExperimentResult:
-    """Figs. 23-24 into ``out_dir``: ``pull.png``; the numbers with and without compensation."""
-    runs = {case: _run("pull", use) for case, use in CASES.items()}
+def run_pull(out_dir: Path, duration_s: float | None = None) -> ExperimentResult:
+    """Figs. 23-24 into ``out_dir``: ``pull.png``; the numbers with and without compensation. ``duration_s``:
+    shorten both runs to this (the quick variant: no verdict)."""
+    runs = {case: _run("pull", use, _shortened(duration_s)) for case, use in CASES.items()}
     png = Path(out_dir) / "pull.png"
     _pull_plot(runs, png)
     numbers: dict[str, Any] = {}
@@ -211,6 +241,15 @@ def run_pull(out_dir: Path) -> ExperimentResult:
             n["steady_estimated_torque_std_nm"] = [round(float(v), 2) for v in s["wrench_est"][steady, 3:].std(axis=0)]
         numbers[case] = n
     on, off = numbers["on"], numbers["off"]
+    if duration_s is not None:
+        numbers["duration_s"] = duration_s
+        from quadcrawl.sim.scenario import load_scenario
+
+        summary = _quick_summary(duration_s, numbers, load_scenario("pull").goal.x_m) + (
+            f" Steady pull after {STEADY_AFTER_S:g} s: {on.get('steady_true_force_n', ['?'])[0]} N, estimated "
+            f"{on.get('steady_estimated_force_n', ['?'])[0]} N."
+        )
+        return ExperimentResult("pull", numbers, _PULL_PAPER, [str(png)], None, summary)
     passed = bool(on["success"])
     summary = (
         f"with compensation: {'crawled' if on['success'] else 'did not crawl'} 3 m in {on['time_to_goal_s']} s "
@@ -219,23 +258,27 @@ def run_pull(out_dir: Path) -> ExperimentResult:
         f"{'crawled' if off['success'] else 'failed'} ({off['time_to_goal_s']} s); GRF tracking RMS "
         f"{on['grf_tracking_rms_n']} N on, {off['grf_tracking_rms_n']} N off."
     )
-    paper = {
-        "figures": "Figs. 23-24",
-        "setup": "15 kg load on a pulley, the rope led horizontally to the robot's back: 75 N",
-        "with_compensation": "pulls 15 kg while walking; f_x rises as the load lifts to a steady 75 N; the moments "
-        "oscillate about zero; the GRFs gain a constant forward X component",
-        "without_compensation": "the controller accumulates errors and suffers from instability",
-    }
-    return ExperimentResult("pull", numbers, paper, [str(png)], passed, summary)
+    return ExperimentResult("pull", numbers, _PULL_PAPER, [str(png)], passed, summary)
+
+
+_PULL_PAPER = {
+    "figures": "Figs. 23-24",
+    "setup": "15 kg load on a pulley, the rope led horizontally to the robot's back: 75 N",
+    "with_compensation": "pulls 15 kg while walking; f_x rises as the load lifts to a steady 75 N; the moments "
+    "oscillate about zero; the GRFs gain a constant forward X component",
+    "without_compensation": "the controller accumulates errors and suffers from instability",
+}
 
 
 WHEELBARROW = Experiment(
     name="wheelbarrow",
     description="Figs. 20-22: pulling a cart up a 22 deg ramp, loads dropped in; compensation on and off",
     run=run_wheelbarrow,
+    quick=partial(run_wheelbarrow, duration_s=QUICK_WHEELBARROW_S),
 )
 PULL = Experiment(
     name="pull",
     description="Figs. 23-24: crawling 3 m against a 15 kg load on a pulley (75 N); compensation on and off",
     run=run_pull,
+    quick=partial(run_pull, duration_s=QUICK_PULL_S),
 )

@@ -7,16 +7,19 @@ torques. Runs: the paper's simulation gains (G_lin = 100, G_ang = 10) with eq. (
 of eq. (36), and our defaults (``controller.observer``). Measured per step: the RMS error of the estimate against
 the applied (noisy) force and against the noise-free level, t63 (a first-order observer's time constant, 1/G)
 and the settling time; over the run, the force and torque RMS errors against the truth at the CoM.
+The quick variant runs the same three cases for 6 s instead of 20 s (fewer force steps).
 """
 
 from __future__ import annotations
 
 import math
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from quadcrawl.experiments import Experiment, ExperimentResult
+from quadcrawl.experiments.standing_disturbance import QUICK_DURATION_S
 
 __all__ = ["EXPERIMENT", "run"]
 
@@ -92,29 +95,33 @@ def _plot(run, title: str, path: Path) -> None:
     plt.close(fig)
 
 
-def run(out_dir: Path) -> ExperimentResult:
-    """Reproduce Fig. 18 into ``out_dir``: ``observer.png`` (paper gains, eq. 34); returns the numbers."""
+def run(out_dir: Path, duration_s: float | None = None) -> ExperimentResult:
+    """Reproduce Fig. 18 into ``out_dir``: ``observer.png`` (paper gains, eq. 34); returns the numbers.
+    ``duration_s``: simulated time of each standing run (default ``standing_disturbance.DURATION_S``)."""
     from quadcrawl.config import ControllerParams
-    from quadcrawl.experiments.standing_disturbance import simulate_standing
+    from quadcrawl.experiments.standing_disturbance import DURATION_S, simulate_standing
+
+    duration_s = DURATION_S if duration_s is None else duration_s
 
     out_dir = Path(out_dir)
-    numbers: dict = {}
+    numbers: dict = {"duration_s": duration_s}
     png = out_dir / "observer.png"
     default_gain = float(ControllerParams().observer.gain_lin[0])
     for name, keys in RUNS.items():
-        rec = simulate_standing(keys)
+        rec = simulate_standing(keys, duration_s=duration_s)
         numbers[name] = _summarise(rec, float(keys.get("observer.gain_lin", default_gain)))
         if name == "paper_gains_eq34":
             _plot(rec, "Fig. 18: estimated vs applied external force and torque (G_lin = 100, G_ang = 10, eq. 34)", png)
     main = numbers["paper_gains_eq34"]
     tau = main["first_order_time_constant_s"]
     passed = (
-        not any(n["fell"] for n in numbers.values())
+        not any(n["fell"] for n in numbers.values() if isinstance(n, dict))
         and main["median_t63_s"] <= 2.0 * tau + TRUNK_TICK_S
         and main["force_rms_error_vs_level_n"] < 15.0
     )
     summary = (
-        f"G_lin = 100: t63 {main['median_t63_s'] * 1e3:.0f} ms (1/G = {tau * 1e3:.0f} ms), settling "
+        f"{duration_s:g} s standing runs. G_lin = 100: t63 {main['median_t63_s'] * 1e3:.0f} ms "
+        f"(1/G = {tau * 1e3:.0f} ms), settling "
         f"{main['median_settling_time_s'] * 1e3:.0f} ms (median over the steps); force RMS error "
         f"{main['force_rms_error_vs_level_n']:.1f} N against the step levels, "
         f"{main['force_rms_error_vs_truth_n']:.1f} N against the noisy force (noise 20 N); torque "
@@ -141,4 +148,5 @@ EXPERIMENT = Experiment(
     name="observer",
     description="Fig. 18: the disturbance observer's estimate of random force steps on a standing HyQ (VIII)",
     run=run,
+    quick=partial(run, duration_s=QUICK_DURATION_S),
 )

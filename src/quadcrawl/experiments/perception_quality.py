@@ -12,19 +12,21 @@ switches. The paper gives no numbers: it argues that a degraded map makes planne
 in reality" and that the heuristic (blind) planner does not depend on it.
 
 The default set is small (one seed, one level per kind: 9 runs, a few minutes); ``QUADCRAWL_FULL_EXPERIMENTS=1``
-(or ``FULL = True``) runs three levels per kind on seeds 0-2.
+(or ``FULL = True``) runs three levels per kind on seeds 0-2. The quick variant: one step up (the stairs
+experiment's ``QUICK_COURSE``), the clean map and the 5 cm offset, seed 0 (5 runs).
 """
 
 from __future__ import annotations
 
 import math
 import os
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from quadcrawl.experiments import Experiment, ExperimentResult
-from quadcrawl.experiments.stairs import StairsCourse, run_stairs
+from quadcrawl.experiments.stairs import QUICK_COURSE, StairsCourse, run_stairs
 
 __all__ = ["CONDITIONS", "EXPERIMENT", "run"]
 
@@ -43,6 +45,7 @@ CONDITIONS_FULL = {
     **{f"offset {v * 100:g} cm": {"offset_m": v} for v in (0.02, 0.05, 0.10)},
 }
 CONDITIONS = CONDITIONS_FULL if FULL else CONDITIONS_SMALL
+CONDITIONS_QUICK = {name: CONDITIONS_SMALL[name] for name in ("clean", "offset 5 cm")}
 SEEDS = (0, 1, 2) if FULL else (0,)
 MODES = ("vision", "auto")
 PAPER = {
@@ -52,8 +55,8 @@ PAPER = {
 }
 
 
-def _one(perception: str, keys: dict, seed: int) -> dict:
-    m, _, ctrl = run_stairs(COURSE, perception, "auto", seed, extra={"perception": keys})
+def _one(perception: str, keys: dict, seed: int, course: StairsCourse = COURSE) -> dict:
+    m, _, ctrl = run_stairs(course, perception, "auto", seed, extra={"perception": keys})
     errors = np.array(getattr(ctrl.planner, "touchdown_errors", []), dtype=float)
     perc = m.get("perception") or {}
     return {
@@ -72,18 +75,28 @@ def _mean(rows: list[dict], key: str) -> float | None:
     return round(float(np.mean(vals)), 4) if vals else None
 
 
-def run(out_dir: Path) -> ExperimentResult:
+def run(
+    out_dir: Path,
+    conditions: dict[str, dict] | None = None,
+    seeds: tuple[int, ...] | None = None,
+    course: StairsCourse | None = None,
+) -> ExperimentResult:
+    """Blind, then vision and auto under each map condition (default ``CONDITIONS``) on ``course`` (default
+    ``COURSE``) for ``seeds`` (default ``SEEDS``) into ``out_dir``: ``perception_quality.png``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    blind_rows = [_one("blind", {}, s) for s in SEEDS]
+    conditions = CONDITIONS if conditions is None else conditions
+    seeds = SEEDS if seeds is None else seeds
+    course = course or COURSE
+    blind_rows = [_one("blind", {}, s, course) for s in seeds]
     results: dict[str, dict] = {}
-    for name, keys in CONDITIONS.items():
+    for name, keys in conditions.items():
         results[name] = {}
         for mode in MODES:
-            rows = [_one(mode, keys, s) for s in SEEDS]
+            rows = [_one(mode, keys, s, course) for s in seeds]
             results[name][mode] = {
                 "success_rate": sum(r["success"] for r in rows) / len(rows),
                 "touchdown_error_rms_m": _mean(rows, "touchdown_error_rms_m"),
@@ -99,13 +112,18 @@ def run(out_dir: Path) -> ExperimentResult:
         "runs": blind_rows,
     }
     numbers = {
-        "course": {"rise_m": COURSE.rise, "tread_m": COURSE.tread, "steps_each_way": COURSE.count},
-        "seeds": list(SEEDS),
+        "course": {
+            "rise_m": course.rise,
+            "tread_m": course.tread,
+            "steps_each_way": course.count,
+            "down_flight": course.down,
+        },
+        "seeds": list(seeds),
         "full": FULL,
         "blind": blind,
         "conditions": results,
     }
-    names = list(CONDITIONS)
+    names = list(conditions)
     x = np.arange(len(names))
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
     for ax, key, label in zip(
@@ -123,7 +141,8 @@ def run(out_dir: Path) -> ExperimentResult:
         ax.set_xticks(x, names, rotation=30, ha="right")
         ax.set_title(label)
         ax.legend(fontsize=8)
-    fig.suptitle(f"stairs {COURSE.rise * 100:.0f} x {COURSE.tread * 100:.0f} cm up and down: map quality")
+    way = "up and down" if course.down else "up"
+    fig.suptitle(f"stairs {course.count} x {course.rise * 100:.0f} x {course.tread * 100:.0f} cm {way}: map quality")
     fig.tight_layout()
     png = out_dir / "perception_quality.png"
     fig.savefig(png, dpi=120)
@@ -140,4 +159,5 @@ EXPERIMENT = Experiment(
     "perception-quality",
     "Map quality: success, touchdown height error and speed against map noise, drift and offset (blind, vision, auto)",
     run,
+    quick=partial(run, conditions=CONDITIONS_QUICK, seeds=(0,), course=QUICK_COURSE),
 )

@@ -13,11 +13,15 @@ swing feet's clearance to the step edges: every time a swing foot passes over a 
 riser, known from the course), the height of the foot's lowest point above the edge there (true positions from
 the simulator), split up / down. The paper gives no numbers, only the video (HyQ climbs up and down in stair
 mode; blind, the step reflex rescues stumbles on the riser).
+
+The quick variant (``QUICK_COURSE``) crawls one 14 x 48 cm step up from x = 0.8 m, goal 0.6 m past it: the same
+three modes and measurements on a course of a fifth of the length, no down flight.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -207,13 +211,14 @@ def _summary(values: list[float]) -> dict:
     }
 
 
-def run(out_dir: Path) -> ExperimentResult:
+def run(out_dir: Path, course: StairsCourse | None = None) -> ExperimentResult:
+    """The three modes on ``course`` (default: the ``stairs`` scenario's) into ``out_dir``: ``stairs.png``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    course = StairsCourse()
+    course = course or StairsCourse()
     numbers: dict = {"course": {"rise_m": course.rise, "tread_m": course.tread, "steps_each_way": course.count}}
     runs = {}
     for case, (perception, stair_mode) in MODES.items():
@@ -256,12 +261,21 @@ def run(out_dir: Path) -> ExperimentResult:
     fig.savefig(png, dpi=120)
     plt.close(fig)
     ok = numbers["vision+stair_mode"]["success"]
+    flights = f"{course.count} up" + (f", {course.count} down" if course.down else " (no down flight)")
     summary = (
-        f"blind {'reached' if numbers['blind']['success'] else 'did not reach'} the goal, vision "
+        f"{course.rise * 100:g} x {course.tread * 100:g} cm steps, {flights}: blind "
+        f"{'reached' if numbers['blind']['success'] else 'did not reach'} the goal, vision "
         f"{'did' if numbers['vision']['success'] else 'did not'}, vision + stair mode "
         f"{'did' if ok else 'did not'}"
     )
     return ExperimentResult("stairs", numbers, PAPER, [str(png)], passed=ok, summary=summary)
 
 
-EXPERIMENT = Experiment("stairs", "Section VII-B: stairs 14 x 48 cm up and down, blind vs vision vs stair mode", run)
+QUICK_COURSE = StairsCourse(count=1, x_up=0.8, down=False, goal_after_m=0.6)  # the quick variant's course
+
+EXPERIMENT = Experiment(
+    "stairs",
+    "Section VII-B: stairs 14 x 48 cm up and down, blind vs vision vs stair mode",
+    run,
+    quick=partial(run, course=QUICK_COURSE),
+)

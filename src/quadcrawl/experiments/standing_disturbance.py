@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["DIRECTION", "StandingRun", "simulate_standing", "step_table"]
+__all__ = ["DIRECTION", "DURATION_S", "QUICK_DURATION_S", "StandingRun", "simulate_standing", "step_table"]
 
 POINT_IN_BASE = (-0.6, 0.0, 0.08)  # [m] application point (Section VIII-C)
 MAGNITUDE_N = (40.0, 200.0)  # [N] range of the step levels
@@ -22,6 +22,7 @@ HOLD_S = (1.0, 3.0)  # [s] ours: the paper's Fig. 18 shows steps held for one to
 NOISE_STD_N = 20.0  # [N] white noise (the paper's N(0, 20))
 DIRECTION = (-0.6, 0.48, -0.64)  # ours (unit vector), see the module docstring
 DURATION_S = 20.0  # [s] simulated time of each run
+QUICK_DURATION_S = 6.0  # [s] the same runs, shortened, for the experiments' quick variants (2-5 force steps)
 PAPER_SIM_GAINS = {"gain_lin": 100.0, "gain_ang": 10.0}  # Section VIII-C, the simulation's G_lin, G_ang
 
 

@@ -31,12 +31,17 @@ tracking), the same CoM figures on flat ground before the pallet. With the smart
 heights are level (Section VI-C); what its true CoM shows beyond the flat-ground floor comes from LF's
 touchdowns on the pallet when its blind foothold is put on the level plane, 3/4 of the pallet's height under
 the pallet's top: the foot is driven into the pallet and the trunk jolts up (the foothold is the planner's).
+
+The quick variant stops each crossing at ``QUICK_CROSSING_S`` (LH has stepped onto the pallet: the one-foot
+window is complete; the later phases and the goal are not reached) and keeps the diamond as it is; its check
+asks for no fall instead of the goal.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +60,7 @@ DIAMOND_PALLET_SIZE_M = (0.25, 0.25)  # [m] footprint of each of the two diamond
 DIAMOND_LEARN_S = 4.0  # [s] flat crawl that gives the first-cycle touchdowns of RH and LF
 DIAMOND_AFTER_S = 3.0  # [s] the diamond run goes on this long after the diamond's body-motion start
 FLAT_SKIP = 2  # body motions left out of the flat-ground window: the first lowers the trunk from its start pose
+QUICK_CROSSING_S = 24.0  # [s] the quick variant's crossings: LH is on the pallet by then (the one-foot window done)
 UP_DOWN_RATIO = 0.75  # the check: smart CoM excursion below this share of the plain fit's (one foot on)
 PLANNED_RATIO = 0.2  # ... and the range of its planned CoM heights below this share of the plain fit's
 PHASES = {  # phase name -> the set of feet on the pallet
@@ -317,10 +323,10 @@ def _pallet_height(scn) -> float:
     return float(boxes[0].size[2])
 
 
-def _crossing(scn, estimator: str) -> tuple[_Run, dict]:
-    """The pallet crossing with ``estimator``: the record and its numbers."""
+def _crossing(scn, estimator: str, until_t: float | None = None) -> tuple[_Run, dict]:
+    """The pallet crossing with ``estimator`` (to the goal, or stopped at ``until_t`` [s]): record and numbers."""
     height = _pallet_height(scn)
-    rec, _ = _simulate(_with(scn, {"terrain_estimator": estimator}))
+    rec, _ = _simulate(_with(scn, {"terrain_estimator": estimator}), until_t=until_t)
     ground_z = float(np.median(rec.events[0]["feet"][:, 2])) if rec.events else 0.0
     _label_events(rec, ground_z, height)
     numbers: dict = {
@@ -477,8 +483,9 @@ def _plot(recs: dict[str, _Run], numbers: dict, height: float, path: Path) -> No
     plt.close(fig)
 
 
-def run(out_dir: Path) -> ExperimentResult:
-    """Pallet crossing (plain vs smart) and the diamond into ``out_dir``: ``terrain_estimation.png``."""
+def run(out_dir: Path, crossing_s: float | None = None) -> ExperimentResult:
+    """Pallet crossing (plain vs smart) and the diamond into ``out_dir``: ``terrain_estimation.png``.
+    ``crossing_s``: stop the crossings there (the quick variant; the check then asks for no fall, not the goal)."""
     from quadcrawl.sim.scenario import load_scenario
 
     out_dir = Path(out_dir)
@@ -487,7 +494,7 @@ def run(out_dir: Path) -> ExperimentResult:
     recs: dict[str, _Run] = {}
     pallet: dict = {}
     for est in ESTIMATORS:
-        recs[est], pallet[est] = _crossing(scn, est)
+        recs[est], pallet[est] = _crossing(scn, est, crossing_s)
     diamond, per_est = _diamond(scn, height)
 
     def _phase(est: str, name: str, key: str) -> dict | None:
@@ -543,7 +550,11 @@ def run(out_dir: Path) -> ExperimentResult:
             },
         }
     )
-    ok_runs = all(not pallet[est]["fell"] and pallet[est]["goal_reached"] for est in ESTIMATORS)
+    ok_runs = all(
+        not pallet[est]["fell"] and (crossing_s is not None or pallet[est]["goal_reached"]) for est in ESTIMATORS
+    )
+    if crossing_s is not None:
+        numbers["crossing_stopped_at_s"] = crossing_s
     z_plain, z_smart = (one[e].get("com_z_excursion_m") for e in ESTIMATORS)
     pl_plain, pl_smart = (one[e].get("planned_com_z_range_m") for e in ESTIMATORS)
     passed = bool(
@@ -562,6 +573,10 @@ def run(out_dir: Path) -> ExperimentResult:
     def _m(x: float | None) -> str:
         return "n/a" if x is None else f"{x:.3f} m"
 
+    if crossing_s is None:
+        outcome = "reached the goal without falling" if ok_runs else "did NOT both reach the goal without falling"
+    else:
+        outcome = f"did not fall before {crossing_s:g} s (stopped there: quick)" if ok_runs else "did NOT both stay up"
     ne = numbers["e_ls_m"]
     tp, ts = one["vertical"], one["smart"]
     summary = (
@@ -576,7 +591,7 @@ def run(out_dir: Path) -> ExperimentResult:
         f"trunk roll excursion {tp.get('roll_excursion_deg', float('nan')):.1f} vs "
         f"{ts.get('roll_excursion_deg', float('nan')):.1f} deg, pitch {tp.get('pitch_excursion_deg', float('nan')):.1f}"
         f" vs {ts.get('pitch_excursion_deg', float('nan')):.1f} deg; both runs "
-        f"{'reached the goal without falling' if ok_runs else 'did NOT both reach the goal without falling'}."
+        f"{outcome}."
     )
     paper = {
         "section": "VI-C, VI-D (Fig. 14)",
@@ -597,4 +612,5 @@ EXPERIMENT = Experiment(
     name="terrain-estimation",
     description="Section VI-C/D: pallet under one foot, the lateral pair and the diamond; plain vs smart fit",
     run=run,
+    quick=partial(run, crossing_s=QUICK_CROSSING_S),
 )
