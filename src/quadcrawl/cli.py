@@ -117,6 +117,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     rp.add_argument("--only", metavar="NAME,...", help="run only these experiments (the others are listed as not run)")
     rp.add_argument("--scenarios", metavar="NAME,...", help="run only these built-in scenarios in the matrix")
+    rp.add_argument("--no-bench", action="store_true", help="leave the bench out (listed as not run)")
 
     v = sub.add_parser("view", help="open the MuJoCo viewer on a scenario (needs a display)")
     v.add_argument("scenario")
@@ -223,7 +224,12 @@ def _cmd_report(args) -> int:
     scenarios = parse_names(args.scenarios, list(builtin_scenarios()), "--scenarios")
     check_out_dir(args.out)
     report, page = build_report(
-        args.out, quick=args.quick, only=only, scenarios=scenarios, progress=lambda s: print(s, file=sys.stderr)
+        args.out,
+        quick=args.quick,
+        only=only,
+        scenarios=scenarios,
+        bench=not args.no_bench,
+        progress=lambda s: print(s, file=sys.stderr),
     )
     print(f"wrote {page} ({report.wall_s:.0f} s)")
     for part in report.errors:

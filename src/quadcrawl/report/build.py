@@ -17,7 +17,6 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from quadcrawl.errors import QuadcrawlError
 from quadcrawl.report.provenance import is_fresh, provenance, stored_provenance, write_provenance
@@ -271,10 +270,12 @@ def build_report(
     quick: bool = False,
     only: list[str] | None = None,
     scenarios: list[str] | None = None,
+    bench: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> tuple[Report, Path]:
     """Run or reuse every experiment (``only``: just these), every built-in scenario (``scenarios``: just
-    these) and the bench, then write ``out_dir/index.html``. Returns the report and the page's path.
+    these) and the bench (unless not ``bench``), then write ``out_dir/index.html``. Returns the report and
+    the page's path.
 
     Names are checked (QuadcrawlError naming the unknown one) before anything runs. ``quick``: each
     experiment's quick variant (where it has one), the scenarios cut to ``QUICK_SCENARIO_S`` and the bench to
@@ -294,7 +295,7 @@ def build_report(
     made_at = _now()
     todo = [n for n in EXPERIMENTS if only is None or n in only]
     todo_s = [n for n in sorted(builtins) if scenarios is None or n in scenarios]
-    total = len(todo) + len(todo_s) + 1
+    total = len(todo) + len(todo_s) + int(bench)
     count = [0]
 
     def say(line: str) -> None:
@@ -315,7 +316,7 @@ def build_report(
             rows.append(_scenario_part(name, builtins[name], root, quick, lambda s: say(f"scenario {s}")))
         else:
             rows.append(ScenarioPart(name=name, description=builtins[name], command=f"quadcrawl run {name}"))
-    bench = _bench_part(root, quick, lambda s: say(s))
-    report = Report(root, quick, only, scenarios, experiments, rows, bench, made_at)
+    bench_part = _bench_part(root, quick, say) if bench else BenchPart(name="bench", command="quadcrawl bench")
+    report = Report(root, quick, only, scenarios, experiments, rows, bench_part, made_at)
     report.wall_s = time.perf_counter() - t0
     return report, write_page(report)

@@ -159,6 +159,8 @@ def write_page(report) -> Path:
         command += f" --only {','.join(report.only)}"
     if report.scenario_selection is not None:
         command += f" --scenarios {','.join(report.scenario_selection)}"
+    if report.bench.status == "not run":
+        command += " --no-bench"
     verdicts = [verdict(p)[1].split(" (")[0] for p in report.experiments]
     counts = {w: sum(v.startswith(w) for v in verdicts) for w in ("reproduced", "differs", "no pass", "not run")}
     counts["error"] = sum(p.status == "error" for p in report.experiments)
