@@ -220,3 +220,17 @@ def test_the_page_renders_in_a_headless_browser(subset_report, tmp_path) -> None
     img = mpimg.imread(shot)
     assert img.shape[1] == 1280
     assert img[..., :3].std() > 0.05, "the screenshot is blank"  # text, badges and plots, not a white page
+
+
+def test_shortening_keeps_only_the_loads_inside_the_run() -> None:
+    """A shortened wheelbarrow keeps the cart's loads that land before its new end (the scenario refuses the
+    others); a run as long as the scenario's changes nothing else."""
+    from quadcrawl.sim.scenario import apply_overrides, load_scenario, shortening_sets
+
+    scn = load_scenario("wheelbarrow")  # loads at 42 s and 55 s
+    assert [row[0] for row in scn.disturbance[0].loads] == [42.0, 55.0]
+    cases = {8.0: (), 50.0: ((42.0, 10.0),), 160.0: ((42.0, 10.0), (55.0, 5.0))}
+    for duration, loads in cases.items():
+        short = apply_overrides(scn, sets=shortening_sets(scn, duration))
+        assert short.duration_s == duration and short.disturbance[0].loads == loads
+    assert shortening_sets(load_scenario("flat"), 8.0) == ["duration_s=8"]

@@ -41,7 +41,7 @@ LH = 2  # leg index of LH (LEGS order LF, RF, LH, RH)
 STANCE_LOAD_N = 50.0  # [N] an LH sample counts as loaded stance when its true normal force exceeds this
 STEADY_AFTER_S = 8.0  # [s] the pulley's steady part of the run starts here (the load lifted after 0.2 s)
 CASES = {"on": True, "off": False}  # the observer's estimate used (compensation and ZMP shift) or not
-QUICK_WHEELBARROW_S = 20.0  # [s] the quick variant's runs: the cart pulled to the foot of the ramp
+QUICK_WHEELBARROW_S = 20.0  # [s] the quick variant's runs: the empty cart pulled onto the ramp (loads at 42, 55 s)
 QUICK_PULL_S = 15.0  # [s] the quick variant's runs: the load lifted and pulled steadily for 7 s
 
 
@@ -140,8 +140,11 @@ def _wheelbarrow_plot(runs: dict[str, tuple[dict, dict]], load_times: list[float
     plt.close(fig)
 
 
-def _shortened(duration_s: float | None) -> tuple[str, ...]:
-    return () if duration_s is None else (f"duration_s={duration_s:g}",)
+def _shortened(scenario_name: str, duration_s: float | None) -> tuple[str, ...]:
+    """The ``--set`` items that cut the scenario to ``duration_s`` (its loads after that left out)."""
+    from quadcrawl.sim.scenario import load_scenario, shortening_sets
+
+    return () if duration_s is None else tuple(shortening_sets(load_scenario(scenario_name), duration_s))
 
 
 def _quick_summary(duration_s: float, numbers: dict[str, Any], goal_x_m: float) -> str:
@@ -162,7 +165,7 @@ def run_wheelbarrow(out_dir: Path, duration_s: float | None = None) -> Experimen
 
     scenario = load_scenario("wheelbarrow")
     load_times = [float(t) for t, _kg in scenario.disturbance[0].loads]
-    runs = {case: _run("wheelbarrow", use, _shortened(duration_s)) for case, use in CASES.items()}
+    runs = {case: _run("wheelbarrow", use, _shortened("wheelbarrow", duration_s)) for case, use in CASES.items()}
     png = Path(out_dir) / "wheelbarrow.png"
     _wheelbarrow_plot(runs, [t for t in load_times if duration_s is None or t < duration_s], png)
     numbers = {case: _summary_numbers(m, s) for case, (m, s) in runs.items()}
@@ -225,7 +228,7 @@ def _pull_plot(runs: dict[str, tuple[dict, dict]], path: Path) -> None:
 def run_pull(out_dir: Path, duration_s: float | None = None) -> ExperimentResult:
     """Figs. 23-24 into ``out_dir``: ``pull.png``; the numbers with and without compensation. ``duration_s``:
     shorten both runs to this (the quick variant: no verdict)."""
-    runs = {case: _run("pull", use, _shortened(duration_s)) for case, use in CASES.items()}
+    runs = {case: _run("pull", use, _shortened("pull", duration_s)) for case, use in CASES.items()}
     png = Path(out_dir) / "pull.png"
     _pull_plot(runs, png)
     numbers: dict[str, Any] = {}

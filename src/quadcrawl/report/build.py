@@ -12,6 +12,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import logging
+import shlex
 import time
 import traceback
 from collections.abc import Callable
@@ -193,17 +194,18 @@ def _experiment_part(name: str, root: Path, quick: bool, progress: Callable[[str
 
 def _scenario_part(name: str, description: str, root: Path, quick: bool, progress) -> ScenarioPart:
     from quadcrawl.sim.runner import RunOptions, run_scenario
-    from quadcrawl.sim.scenario import apply_overrides, load_scenario
+    from quadcrawl.sim.scenario import apply_overrides, load_scenario, shortening_sets
 
     scn = load_scenario(name)
     duration = min(scn.duration_s, QUICK_SCENARIO_S) if quick else scn.duration_s
-    short = duration < scn.duration_s
+    sets = shortening_sets(scn, duration)[1:] if duration < scn.duration_s else []  # [0]: the duration itself
+    command = f"quadcrawl run {name}" + (f" --duration {duration:g}" if duration < scn.duration_s else "")
     part = ScenarioPart(
         name=name,
         description=description,
         duration_s=duration,
         full_duration_s=scn.duration_s,
-        command=f"quadcrawl run {name}" + (f" --duration {duration:g}" if short else ""),
+        command=" ".join([command, *(f"--set {shlex.quote(s)}" for s in sets)]),
     )
     folder = root / "scenarios" / name
     metrics_path = folder / "metrics.json"
@@ -212,10 +214,11 @@ def _scenario_part(name: str, description: str, root: Path, quick: bool, progres
         part.metrics = json.loads(metrics_path.read_text())
 
     def work() -> None:
-        run_scenario(apply_overrides(scn, duration_s=duration), RunOptions(out_dir=folder, write_log=False))
+        run = apply_overrides(scn, duration_s=duration, sets=sets)
+        run_scenario(run, RunOptions(out_dir=folder, write_log=False))
         load()
 
-    expected = provenance(quick, part=f"scenario {name}", duration_s=duration)
+    expected = provenance(quick, part=f"scenario {name}", duration_s=duration, sets=sets)
     _run_part(part, folder, expected, lambda: [metrics_path], work, load, progress)
     return part
 

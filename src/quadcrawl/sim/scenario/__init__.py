@@ -61,7 +61,7 @@ from quadcrawl.sim.scenario.model import (
     scenario_error,
     scenario_to_dict,
 )
-from quadcrawl.sim.scenario.overrides import apply_overrides
+from quadcrawl.sim.scenario.overrides import apply_overrides, shortening_sets
 
 __all__ = [
     "DEFAULT_FRICTION",
@@ -99,4 +99,5 @@ __all__ = [
     "parse_scenario",
     "scenario_error",
     "scenario_to_dict",
+    "shortening_sets",
 ]

@@ -18,7 +18,7 @@ from quadcrawl.config import canonical_key
 from quadcrawl.errors import ScenarioError
 from quadcrawl.sim.scenario.model import Scenario, parse_scenario, scenario_to_dict
 
-__all__ = ["apply_overrides"]
+__all__ = ["apply_overrides", "shortening_sets"]
 
 
 def _parse_value(text: str) -> Any:
@@ -103,3 +103,15 @@ def apply_overrides(
         except ValueError as exc:
             raise ScenarioError(f"scenario {scenario.source!r}: --set {item!r}: {exc}") from None
     return parse_scenario(data, scenario.source)
+
+
+def shortening_sets(scenario: Scenario, duration_s: float) -> list[str]:
+    """The ``--set`` items that cut ``scenario`` to ``duration_s`` [s]: the duration, and each cart's loads
+    that would land after the new end left out (a scenario refuses loads after its end)."""
+    sets = [f"duration_s={duration_s:g}"]
+    for i, item in enumerate(scenario.disturbance):
+        loads = tuple(getattr(item, "loads", ()))
+        kept = [(t, kg) for t, kg in loads if t <= duration_s]
+        if len(kept) != len(loads):
+            sets.append(f"disturbance.{i}.loads=[" + ", ".join(f"[{t:g}, {kg:g}]" for t, kg in kept) + "]")
+    return sets
