@@ -234,3 +234,15 @@ def test_shortening_keeps_only_the_loads_inside_the_run() -> None:
         short = apply_overrides(scn, sets=shortening_sets(scn, duration))
         assert short.duration_s == duration and short.disturbance[0].loads == loads
     assert shortening_sets(load_scenario("flat"), 8.0) == ["duration_s=8"]
+
+
+def test_experiment_quick_without_a_quick_variant_runs_whole(tmp_path, capsys) -> None:
+    """``experiment NAME --quick`` on an experiment whose run is already cheap (no quick variant) runs it
+    whole, and numbers.json says which variant ran; the long experiments each have one."""
+    assert EXPERIMENTS["rescheduling"].quick is None
+    assert all(e.quick is not None for n, e in EXPERIMENTS.items() if n != "rescheduling")
+    assert main(["experiment", "rescheduling", "--quick", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "(quick" not in out
+    data = json.loads((tmp_path / "rescheduling" / "numbers.json").read_text())
+    assert data["quick"] is False and data["passed"] is True

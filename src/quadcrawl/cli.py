@@ -204,7 +204,8 @@ def _cmd_experiment(args) -> int:
     ok = True
     for name in names:
         res = run_experiment(name, args.out, quick=args.quick)
-        print(f"== {name}: {res.summary}")
+        shortened = args.quick and EXPERIMENTS[name].quick is not None
+        print(f"== {name}{' (quick: shortened runs)' if shortened else ''}: {res.summary}")
         for key, value in res.numbers.items():
             if not isinstance(value, dict | list):  # nested results are in numbers.json
                 print(f"  {key}: {value}")

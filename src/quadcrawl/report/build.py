@@ -131,12 +131,16 @@ def _run_part(part: Part, folder: Path, expected: dict, files: Callable[[], list
     folder.mkdir(parents=True, exist_ok=True)
     try:
         if is_fresh(folder, expected, files()):
-            load()
-            stored = stored_provenance(folder) or {}
-            part.status, part.wall_s = "reused", stored.get("wall_s")
-            part.made_at, part.git = stored.get("made_at"), stored.get("git")
-            progress(f"{part.name}: reused (made {part.made_at})")
-            return
+            try:
+                load()
+            except (OSError, ValueError, KeyError, TypeError):
+                log.warning("report: %s: the stored result is unreadable, running it again", part.name)
+            else:
+                stored = stored_provenance(folder) or {}
+                part.status, part.wall_s = "reused", stored.get("wall_s")
+                part.made_at, part.git = stored.get("made_at"), stored.get("git")
+                progress(f"{part.name}: reused (made {part.made_at})")
+                return
         (folder / "error.txt").unlink(missing_ok=True)
         t0 = time.perf_counter()
         made_at = _now()

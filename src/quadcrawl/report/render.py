@@ -87,12 +87,14 @@ def scenario_outcome(part) -> tuple[str, str]:
         return "error", "failed to run"
     if m.get("fell"):
         return "bad", "fell"
-    if m.get("success"):
-        return "ok", "success"
     if m.get("safe_stop"):
         return "bad", "safe stop"
     if part.duration_s is not None and part.full_duration_s is not None and part.duration_s < part.full_duration_s:
-        return "none", f"no fall; goal past the {part.duration_s:g} s run"
+        if m.get("goal_reached"):
+            return "ok", f"success (goal within {part.duration_s:g} s)"
+        return "none", f"no fall; not scored (cut to {part.duration_s:g} of {part.full_duration_s:g} s)"
+    if m.get("success"):
+        return "ok", "success"
     return "bad", "goal not reached"
 
 
