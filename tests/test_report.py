@@ -84,7 +84,7 @@ def subset_report(tmp_path_factory):
     return out, first, html_first, second
 
 
-def test_subset_report_page(subset_report) -> None:
+def test_subset_report_page_and_its_reuse(subset_report) -> None:
     out, rc, html_first, _ = subset_report
     assert rc == 0
     page = Page(html_first)
@@ -103,14 +103,14 @@ def test_subset_report_page(subset_report) -> None:
     bench = json.loads((out / "bench" / "bench.json").read_text())
     assert bench["sim_time_s"] == pytest.approx(5.0)
     assert "bench/bench.png" in page.images
-
-
-def test_second_report_reuses_fresh_results(subset_report) -> None:
-    out, _, _, rc = subset_report
-    assert rc == 0
+    # the second report (same code, same mode, files there) reused every part (one test: under pytest-xdist a
+    # module fixture runs once per worker that needs it)
+    rc_second = subset_report[3]
+    assert rc_second == 0
     page = _check_page(out)
     assert page.sections["rescheduling"]["data-status"] == "reused"
     assert page.rows["stand"]["data-status"] == "reused"
+    assert "reused (made" in (out / "index.html").read_text(encoding="utf-8")
 
 
 def test_freshness_rule(tmp_path) -> None:

@@ -313,7 +313,7 @@ def build_report(
     experiments = []
     for name, exp in EXPERIMENTS.items():
         if name in todo:
-            experiments.append(_experiment_part(name, root, quick, lambda s, n=name: say(f"experiment {s}")))
+            experiments.append(_experiment_part(name, root, quick, lambda s: say(f"experiment {s}")))
         else:
             experiments.append(ExperimentPart(name=name, description=exp.description,
                                               command=f"quadcrawl experiment {name}"))  # fmt: skip
