@@ -25,6 +25,7 @@ LAYERS = [
     {"controller"},
     {"sim"},
     {"experiments", "bench", "sweep"},
+    {"report"},
     {"cli"},
     {"__init__"},
 ]

@@ -1,4 +1,4 @@
-"""Command line: ``quadcrawl run | list | bench | experiment | sweep | view``. A thin layer over factory functions.
+"""Command line: ``quadcrawl run | list | bench | experiment | sweep | report | view``, a thin layer over factories.
 
 Exit status: 0 success, 1 the scenario's success criteria failed, 2 bad input (one line on stderr).
 """
@@ -100,6 +100,24 @@ def _parser() -> argparse.ArgumentParser:
     e = sub.add_parser("experiment", help="reproduce a figure or table of the paper")
     e.add_argument("name", help="experiment name, or 'all'")
     e.add_argument("--out", type=Path, default=Path("runs/experiments"), help="output folder")
+    e.add_argument("--quick", action="store_true", help="the experiment's shortened variant, where it has one")
+
+    rp = sub.add_parser(
+        "report",
+        help="run every experiment, the scenario matrix and the bench into one HTML page",
+        description="Run (or reuse fresh results of) every experiment, every built-in scenario and the bench, "
+        "and write DIR/index.html. A stored part is reused when the same sources (hash) made it in the same "
+        "mode. Exit 0 when every part ran, 1 when some failed (the page says which), 2 for bad input.",
+    )
+    rp.add_argument("--out", type=Path, default=Path("runs/report"), help="output folder (default runs/report)")
+    rp.add_argument(
+        "--quick",
+        action="store_true",
+        help="shortened runs (a few minutes): the experiments' quick variants, scenarios and bench cut short",
+    )
+    rp.add_argument("--only", metavar="NAME,...", help="run only these experiments (the others are listed as not run)")
+    rp.add_argument("--scenarios", metavar="NAME,...", help="run only these built-in scenarios in the matrix")
+    rp.add_argument("--no-bench", action="store_true", help="leave the bench out (listed as not run)")
 
     w = sub.add_parser(
         "sweep",
@@ -199,8 +217,9 @@ def _cmd_experiment(args) -> int:
     names = sorted(EXPERIMENTS) if args.name == "all" else [get_experiment(args.name).name]
     ok = True
     for name in names:
-        res = run_experiment(name, args.out)
-        print(f"== {name}: {res.summary}")
+        res = run_experiment(name, args.out, quick=args.quick)
+        shortened = args.quick and EXPERIMENTS[name].quick is not None
+        print(f"== {name}{' (quick: shortened runs)' if shortened else ''}: {res.summary}")
         for key, value in res.numbers.items():
             if not isinstance(value, dict | list):  # nested results are in numbers.json
                 print(f"  {key}: {value}")
@@ -228,6 +247,28 @@ def _cmd_sweep(args) -> int:
         )
         print(f"  wrote {res.out_dir / 'runs.parquet'}, {res.out_dir / 'summary.md'}")
     return 1 if res.crashed else 0
+
+
+def _cmd_report(args) -> int:
+    from quadcrawl.experiments import EXPERIMENTS
+    from quadcrawl.report import build_report, check_out_dir, parse_names
+    from quadcrawl.sim.scenario import builtin_scenarios
+
+    only = parse_names(args.only, list(EXPERIMENTS), "--only")  # bad input fails before anything runs
+    scenarios = parse_names(args.scenarios, list(builtin_scenarios()), "--scenarios")
+    check_out_dir(args.out)
+    report, page = build_report(
+        args.out,
+        quick=args.quick,
+        only=only,
+        scenarios=scenarios,
+        bench=not args.no_bench,
+        progress=lambda s: print(s, file=sys.stderr),
+    )
+    print(f"wrote {page} ({report.wall_s:.0f} s)")
+    for part in report.errors:
+        print(f"  failed: {part.name}: {part.error}")
+    return 1 if report.errors else 0
 
 
 def _cmd_view(args) -> int:
@@ -260,6 +301,7 @@ def main(argv: list[str] | None = None) -> int:
         "bench": _cmd_bench,
         "experiment": _cmd_experiment,
         "sweep": _cmd_sweep,
+        "report": _cmd_report,
         "view": _cmd_view,
     }
     try:
