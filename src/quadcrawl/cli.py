@@ -70,6 +70,10 @@ def _parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a scenario field, e.g. controller.kp_joint=300 or command.vx=0.05",
     )
+    r.add_argument(
+        "--robot",
+        help="the robot, overriding the scenario's: a built-in name (hyq, anymal_c, a1, go1, laikago)",
+    )
     r.add_argument("--out", type=Path, help="output folder (default runs/SCENARIO)")
     r.add_argument("--video", action="store_true", help="write DIR/video.mp4 from a camera following the robot")
     r.add_argument("--json", action="store_true", help="print the metrics JSON as the last line of stdout")
@@ -116,7 +120,7 @@ def _load(args) -> object:
         seed=getattr(args, "seed", None),
         duration_s=getattr(args, "duration", None),
         perception_mode=getattr(args, "perception", None),
-        sets=getattr(args, "set", ()) or (),
+        sets=[*(getattr(args, "set", ()) or ()), *([f"robot={args.robot}"] if getattr(args, "robot", None) else [])],
     )
 
 
@@ -202,14 +206,13 @@ def _cmd_view(args) -> int:
         raise QuadcrawlError(
             "view: no display found (DISPLAY is not set); use 'quadcrawl run SCENARIO --video' to watch a run"
         )
-    from quadcrawl.config import ControllerParams
-    from quadcrawl.controller import build_controller
     from quadcrawl.sim.loop import ClosedLoop, scenario_commands
     from quadcrawl.sim.render import PassiveViewer
+    from quadcrawl.sim.runner import scenario_controller
     from quadcrawl.sim.world import World
 
     scn = _load(args)
-    ctrl = build_controller(ControllerParams.from_table(scn.controller))
+    ctrl = scenario_controller(scn)
     world = World(scn, ctrl.posture, robot=ctrl.robot)
     ClosedLoop(world, ctrl, scenario_commands(scn, ctrl)).run(scn.duration_s, [PassiveViewer()])
     return 0

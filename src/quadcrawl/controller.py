@@ -103,7 +103,7 @@ class Controller:
         self.map_age_s = float(map_age_s)
         self.map_quality = MapQuality(p.perception_quality)
         self.planner: Planner = planner or StandPlanner()
-        self.posture = np.array([*p.posture_front, *p.posture_front, *p.posture_hind, *p.posture_hind])
+        self.posture = robot.posture(p.posture_front, p.posture_hind)
         self.estimator = StateEstimator(robot, p.contact_threshold_n)
         self.observer = DisturbanceObserver(robot, p.observer) if p.observer.enabled else None
         self._q_lower, self._q_upper = np.asarray(robot.joint_lower), np.asarray(robot.joint_upper)

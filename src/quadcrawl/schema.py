@@ -395,6 +395,31 @@ class _Optional(_Kind):
         return self.inner.text(spec)
 
 
+class _StrOrTable(_Kind):
+    """A string (a name, checked against ``choices``) or a table of a schema class (``str | Cls``)."""
+
+    def __init__(self, table: _Table) -> None:
+        self.str, self.table = _Str(), table
+
+    def parse(self, value, path, spec, error, default):
+        if isinstance(value, str):
+            return value
+        if isinstance(value, self.table.cls):
+            return value
+        if not isinstance(value, Mapping):
+            _raise(error, path, f"must be a string or a table, got {describe_value(value)}")
+        return self.table.parse(value, path, spec, error, None)
+
+    def check(self, value, key, spec, fail):
+        if isinstance(value, str):
+            self.str.check(value, key, spec, fail)
+        elif not isinstance(value, self.table.cls):
+            fail(key, f"must be a string or a {self.table.cls.__name__}, got {describe_value(value)}")
+
+    def text(self, spec):
+        return "string or table"
+
+
 class _Array(_Kind):
     """A tuple of any length, read from a TOML array."""
 
@@ -506,6 +531,8 @@ def _kind_of(hint: Any, owner: type, name: str) -> _Kind:
             isinstance(a, type) and issubclass(a, Schema) and isinstance(getattr(a, "TYPE", None), str) for a in rest
         ):
             return _Tagged(rest)
+        if len(rest) == 2 and rest[0] is str and isinstance(rest[1], type) and issubclass(rest[1], Schema):
+            return _StrOrTable(_Table(rest[1]))
     if isinstance(hint, type) and issubclass(hint, Schema):
         return _Table(hint)
     if origin is Mapping or hint is Mapping:
@@ -675,6 +702,8 @@ def describe(cls: type, prefix: str = "", base: Any = None) -> list[Row]:
         rows.append(
             Row(key, f.kind.text(f.spec), _default_text(default), f.spec.unit or "", f.spec.bounds_text(), f.spec.doc)
         )
+        if isinstance(f.kind, _StrOrTable):  # the table's own keys, as a table's
+            rows.extend(describe(f.kind.table.cls, key))
     return rows
 
 

@@ -2,22 +2,24 @@
 
 The URDF is parsed once into plain data (links with inertia, joints with placement, axis and limits) so the
 MuJoCo model (:mod:`quadcrawl.robot.mjcf`) and the Pinocchio model (:mod:`quadcrawl.robot.model`) are
-built from the same numbers. HyQ's URDF comes from the ``example-robot-data`` distribution.
+built from the same numbers. The built-in robots' URDFs come from the ``example-robot-data`` distribution
+(:mod:`quadcrawl.robot.robots`); a user's from a path.
 """
 
 from __future__ import annotations
 
 import functools
-import importlib.metadata
 import logging
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from quadcrawl.errors import ConfigError
 from quadcrawl.mathx.rotations import rpy_to_matrix_zyx
+from quadcrawl.robot.legs import derive_legs
+from quadcrawl.robot.robots import RobotSpec, builtin_spec
 
 __all__ = [
     "LEGS",
@@ -100,7 +102,8 @@ class JointInfo:
 class RobotDescription:
     """Links and joints of a URDF plus the names quadcrawl needs to drive a quadruped.
 
-    ``leg_joint_names[leg]`` are the (HAA, HFE, KFE) joint names; ``foot_link_names[leg]`` the foot links.
+    ``leg_joint_names[leg]`` are the (HAA, HFE, KFE) joint names; ``foot_link_names[leg]`` the foot links;
+    ``foot_offsets[leg]`` the contact sphere's centre in the foot link's frame (the controller's foot point).
     """
 
     name: str
@@ -111,6 +114,10 @@ class RobotDescription:
     leg_joint_names: dict[str, tuple[str, str, str]] = field(default_factory=dict)
     foot_link_names: dict[str, str] = field(default_factory=dict)
     foot_radius: float = 0.0  # [m]
+    # the centre of each foot's contact sphere in its foot link's frame (3,) [m] (zero for HyQ)
+    foot_offsets: dict[str, np.ndarray] = field(default_factory=dict)
+    knees: tuple[str, str] | None = None  # (front, hind) "forward" | "backward"; None: from the knee limits
+    package_dirs: tuple[Path, ...] = ()  # folders holding the URDF's package:// packages
 
     def children(self, link: str) -> list[JointInfo]:
         """Joints whose parent is ``link``, in file order."""
@@ -122,19 +129,9 @@ class RobotDescription:
         return float(sum(link.mass for link in self.links.values()))
 
 
-@functools.cache
 def hyq_urdf_path() -> Path:
     """Path of HyQ's URDF (without sensors) inside the installed example-robot-data distribution."""
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError as exc:
-        raise ConfigError("robot 'hyq': the package example-robot-data is not installed") from exc
-    for f in dist.files or ():
-        if str(f).endswith("hyq_description/robots/hyq_no_sensors.urdf"):
-            path = Path(dist.locate_file(f))
-            if path.is_file():
-                return path
-    raise ConfigError("robot 'hyq': hyq_no_sensors.urdf not found in example-robot-data")
+    return builtin_spec("hyq").urdf
 
 
 def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
@@ -227,28 +224,50 @@ def _parse_urdf(path: Path) -> tuple[str, dict[str, LinkInfo], dict[str, JointIn
 
 
 @functools.cache
-def load_description(robot: str = "hyq") -> RobotDescription:
-    """The description of a built-in robot. Only ``"hyq"`` exists so far."""
-    if robot != "hyq":
-        raise ConfigError(f"robot {robot!r}: unknown (available: 'hyq')")
-    path = hyq_urdf_path()
-    root, links, joints = _parse_urdf(path)
-    leg_joints = {leg: tuple(f"{leg.lower()}_{j.lower()}_joint" for j in LEG_JOINTS) for leg in LEGS}
-    for names in leg_joints.values():
-        for n in names:
-            if n not in joints:
-                raise ConfigError(f"URDF {path}: joint {n!r} missing")
-    feet = {leg: f"{leg.lower()}_foot" for leg in LEGS}
-    spheres = [c for c in links[feet["LF"]].collisions if c.kind == "sphere"]
-    if not spheres:
-        raise ConfigError(f"URDF {path}: foot link {feet['LF']!r} has no collision sphere")
+def load_description(robot: str | RobotSpec = "hyq") -> RobotDescription:
+    """The description of a built-in robot (by name, :data:`~quadcrawl.robot.robots.BUILTIN_ROBOTS`) or of a
+    :class:`~quadcrawl.robot.robots.RobotSpec`: its URDF parsed, its legs and feet derived
+    (:func:`~quadcrawl.robot.legs.derive_legs`) and its foot radius read from the foot links' collision
+    spheres (or the spec's). Raises ConfigError naming the key that is missing or wrong."""
+    spec = robot if isinstance(robot, RobotSpec) else builtin_spec(robot)
+    path, where = spec.urdf, spec.where
+    try:
+        root, links, joints = _parse_urdf(path)
+    except (ET.ParseError, KeyError, ValueError, AttributeError) as exc:
+        raise ConfigError(f"{where}.urdf: {path} is not a URDF this reader understands ({exc!r})") from None
+    feet_given = dict(spec.feet) if spec.feet is not None else None
+    leg_joints, feet = derive_legs(path, root, links, joints, feet_given, where)
+    radii, offsets = {}, {}
+    for leg in LEGS:
+        info = links[feet[leg]]
+        spheres = [k for k, c in enumerate(info.collisions) if c.kind == "sphere"]
+        if spec.foot_radius is not None:
+            # the given radius replaces the foot's collision: a sphere at the foot frame
+            sphere = CollisionInfo("sphere", (float(spec.foot_radius),), np.zeros(3), np.eye(3))
+            rest = tuple(c for c in info.collisions if c.kind != "sphere")
+            links[feet[leg]] = replace(info, collisions=(sphere, *rest))
+        elif not spheres:
+            raise ConfigError(
+                f"{where}.foot_radius_m: cannot be derived: foot link {feet[leg]!r} of {path} has no collision "
+                "sphere; give the foot radius [m]"
+            )
+        elif spheres[0] != 0:  # the contact sphere first: the MuJoCo geom named after the link is the sphere
+            cols = info.collisions
+            links[feet[leg]] = replace(info, collisions=(cols[spheres[0]], *cols[: spheres[0]], *cols[spheres[0] + 1 :]))
+        sphere = links[feet[leg]].collisions[0]
+        radii[leg], offsets[leg] = sphere.size[0], np.array(sphere.pos, dtype=float)
+    if max(radii.values()) - min(radii.values()) > 1e-9:
+        raise ConfigError(f"{where}.foot_radius_m: the feet of {path} differ in radius ({radii}); give one")
     return RobotDescription(
-        name="hyq",
+        name=spec.name,
         urdf_path=path,
         root_link=root,
         links=links,
         joints=joints,
-        leg_joint_names=leg_joints,  # type: ignore[arg-type]
+        leg_joint_names=leg_joints,
         foot_link_names=feet,
-        foot_radius=spheres[0].size[0],
+        foot_radius=radii["LF"],
+        foot_offsets=offsets,
+        knees=spec.knees,
+        package_dirs=spec.package_dirs,
     )

@@ -10,7 +10,9 @@ Rules (so that both models hold the same robot):
   massless links were already replaced by :mod:`quadcrawl.robot.description`;
 - collision shapes: URDF primitives are kept (HyQ's cylinder shins and sphere feet); meshes MuJoCo cannot
   read (.dae) are replaced by a capsule from the link origin to its child joint (hip assemblies and
-  thighs), and the root's by a box spanning the hips (the trunk).
+  thighs), and the root's by a box spanning the hips (the trunk), sized as HyQ's scaled by the robot's thigh;
+- a foot whose contact sphere is off its link's origin (ANYmal's) gets a site ``<foot>_contact`` at the
+  sphere's centre: the foot point, as the controller's model has it.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import mujoco
 import numpy as np
 
 from quadcrawl.robot.description import LEGS, RobotDescription
+from quadcrawl.robot.legs import zero_poses
 
 __all__ = ["MjRobotNames", "add_robot"]
 
@@ -30,6 +33,8 @@ ROBOT_FRICTION = (0.01, 0.005, 0.0001)  # MuJoCo takes the max of the pair: the 
 _HIP_CAPSULE_RADIUS = 0.045  # [m]
 _THIGH_CAPSULE_RADIUS = 0.035  # [m]
 _TRUNK_HALF_HEIGHT = 0.075  # [m]
+_TRUNK_MARGIN_X = 0.07  # [m] the trunk's box reaches this far beyond the hips along x
+_HYQ_THIGH_M = 0.35  # [m] HyQ's thigh (HFE to KFE): the sizes above are HyQ's, scaled by a robot's thigh
 
 
 @dataclass(frozen=True)
@@ -99,8 +104,19 @@ def _collect(desc: RobotDescription, link: str, pos: np.ndarray, rot: np.ndarray
     return moving
 
 
+def _size_scale(desc: RobotDescription) -> float:
+    """A robot's thigh over HyQ's (1 for HyQ): the scale of the stand-in shapes of meshes MuJoCo cannot read."""
+    poses = zero_poses(desc.root_link, desc.joints)
+    names = desc.leg_joint_names["LF"]
+    hfe, kfe = (poses[desc.joints[n].child][0] for n in names[1:])
+    s = float(np.linalg.norm(kfe - hfe)) / _HYQ_THIGH_M
+    return 1.0 if abs(s - 1.0) < 1e-9 else s
+
+
 def _add_collisions(body, desc: RobotDescription, merged: _Merged, moving: list, is_root: bool) -> list[str]:
     names = []
+    scale = _size_scale(desc)
+    thighs = {desc.joints[leg[1]].child for leg in desc.leg_joint_names.values()}
     for link, pos, rot in merged.frames:
         for k, col in enumerate(desc.links[link].collisions):
             g_pos, g_rot = pos + rot @ col.pos, rot @ col.rot
@@ -122,9 +138,9 @@ def _add_collisions(body, desc: RobotDescription, merged: _Merged, moving: list,
             elif is_root and link == merged.named_link:
                 hips = np.array([p + r @ j.pos for j, p, r in moving])
                 half = [
-                    np.abs(hips[:, 0]).max() + 0.07,
-                    np.abs(hips[:, 1]).max() - _HIP_CAPSULE_RADIUS,
-                    _TRUNK_HALF_HEIGHT,
+                    np.abs(hips[:, 0]).max() + _TRUNK_MARGIN_X * scale,
+                    np.abs(hips[:, 1]).max() - _HIP_CAPSULE_RADIUS * scale,
+                    _TRUNK_HALF_HEIGHT * scale,
                 ]
                 geom.type = mujoco.mjtGeom.mjGEOM_BOX
                 geom.size = half
@@ -132,7 +148,7 @@ def _add_collisions(body, desc: RobotDescription, merged: _Merged, moving: list,
             else:
                 # A mesh MuJoCo cannot read: a capsule from the link origin to its moving child joint.
                 end = pos + rot @ kids[0].pos
-                radius = _THIGH_CAPSULE_RADIUS if "upper" in link else _HIP_CAPSULE_RADIUS
+                radius = (_THIGH_CAPSULE_RADIUS if link in thighs else _HIP_CAPSULE_RADIUS) * scale
                 geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
                 geom.fromto = np.concatenate([pos, end])
                 geom.size = [radius, 0, 0]
@@ -163,6 +179,11 @@ def add_robot(spec: mujoco.MjSpec, desc: RobotDescription) -> MjRobotNames:
     sites: dict[str, str] = {}
     joint_to_actuator: dict[str, str] = {}
     all_geoms: dict[str, list[str]] = {}
+    foot_offsets = {  # foot link -> its contact sphere's centre, where that is off the link's origin
+        desc.foot_link_names[leg]: np.asarray(off, dtype=float)
+        for leg, off in desc.foot_offsets.items()
+        if np.any(off)
+    }
 
     def build(parent, link: str, joint, pos: np.ndarray, rot: np.ndarray) -> None:
         merged = _Merged()
@@ -195,6 +216,9 @@ def add_robot(spec: mujoco.MjSpec, desc: RobotDescription) -> MjRobotNames:
         for flink, fpos, frot in merged.frames[1:]:
             body.add_site(name=flink, pos=fpos, quat=_quat(frot), size=[0.01, 0, 0], rgba=[0, 0, 0, 0])
             sites[flink] = name
+            offset = foot_offsets.get(flink)
+            if offset is not None:  # the foot point: the contact sphere's centre (the controller's foot frame)
+                body.add_site(name=f"{flink}_contact", pos=fpos + frot @ offset, size=[0.01, 0, 0], rgba=[0, 0, 0, 0])
         for j, jpos, jrot in moving:
             build(body, j.child, j, jpos + jrot @ j.pos, jrot @ j.rot)
 
@@ -227,7 +251,7 @@ def add_robot(spec: mujoco.MjSpec, desc: RobotDescription) -> MjRobotNames:
         free_joint="root",
         leg_joints=dict(desc.leg_joint_names),
         actuators={leg: tuple(joint_to_actuator[j] for j in desc.leg_joint_names[leg]) for leg in LEGS},
-        foot_sites=dict(feet),
+        foot_sites={leg: f"{feet[leg]}_contact" if feet[leg] in foot_offsets else feet[leg] for leg in LEGS},
         foot_geoms={leg: feet[leg] for leg in LEGS},
         shin_geoms={leg: shin[leg] for leg in LEGS},
         trunk_geoms=tuple(all_geoms[base]),

@@ -27,7 +27,7 @@ class RobotModel:
     Attributes: ``model`` (pin.Model with a free-flyer root), ``mass`` [kg], ``q_idx`` / ``v_idx`` (12,)
     indices of the leg-order joints into q (nq,) / v (nv,), ``foot_frame_ids`` (4,), ``knee_joint_ids`` (4,),
     ``leg_v_start`` (4,) first column of each leg's joints in v, ``torque_limits`` (12,) [Nm],
-    ``joint_lower`` / ``joint_upper`` (12,) [rad], ``foot_radius`` [m].
+    ``joint_lower`` / ``joint_upper`` (12,) [rad], ``foot_radius`` [m], ``mirror_signs`` (12,) (:meth:`posture`).
     """
 
     def __init__(self, desc: RobotDescription | None = None) -> None:
@@ -38,7 +38,7 @@ class RobotModel:
         self.joint_names: tuple[str, ...] = tuple(names)
         self.q_idx = np.array([self.model.joints[j].idx_q for j in jids])
         self.v_idx = np.array([self.model.joints[j].idx_v for j in jids])
-        self.foot_frame_ids = np.array([self.model.getFrameId(self.desc.foot_link_names[leg]) for leg in LEGS])
+        self.foot_frame_ids = np.array([self._foot_frame(leg) for leg in LEGS])
         knees = [self.model.getJointId(self.desc.leg_joint_names[leg][2]) for leg in LEGS]
         self.knee_joint_ids: tuple[int, ...] = tuple(int(j) for j in knees)  # KFE joints, leg order
         cols = self.v_idx.reshape(4, 3)
@@ -57,6 +57,42 @@ class RobotModel:
         # the joint entries as slices where they are consecutive (they are for a URDF's leg chains)
         self.q_sel = as_slice(self.q_idx)
         self.v_sel = as_slice(self.v_idx)
+        self.mirror_signs = self._mirror_signs()
+
+    def _mirror_signs(self) -> np.ndarray:
+        """(12,) +-1, leg order: the sign that turns a left leg's joint angle into the one that puts the right
+        leg in its mirror image (+1 where the URDF's right joint axis is the mirror of the left's, as HyQ's
+        are; -1 where both axes point the same way, as a Unitree's HAA axes do)."""
+        data = self.model.createData()
+        pin.forwardKinematics(self.model, data, self.q_pin(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(12)))
+        axes = []
+        for n in self.joint_names:
+            axes.append(data.oMi[self.model.getJointId(n)].rotation @ self.desc.joints[n].axis)
+        axes = np.array(axes).reshape(4, 3, 3)
+        signs = np.ones((4, 3))
+        for left, right in ((0, 1), (2, 3)):
+            # a rotation axis is a pseudo-vector: the mirror (y -> -y) of a rotation about a is about -(ax, -ay, az)
+            image = -axes[left] * np.array([1.0, -1.0, 1.0])
+            signs[right] = np.where(np.einsum("ij,ij->i", image, axes[right]) >= 0.0, 1.0, -1.0)
+        return signs.reshape(12)
+
+    def posture(self, front: np.ndarray, hind: np.ndarray) -> np.ndarray:
+        """Leg-order joint angles (12,) [rad] of a posture given by the left legs' (HAA, HFE, KFE): ``front``
+        (LF), ``hind`` (LH); the right legs take their mirror images (:attr:`mirror_signs`)."""
+        return np.array([*front, *front, *hind, *hind]) * self.mirror_signs
+
+    def _foot_frame(self, leg: str) -> int:
+        """The frame of ``leg``'s foot point: the foot link's, or a frame added at its contact sphere's centre
+        where that is off the link's origin (ANYmal's)."""
+        link = self.desc.foot_link_names[leg]
+        fid = self.model.getFrameId(link)
+        offset = self.desc.foot_offsets.get(leg)
+        if offset is None or not np.any(offset):
+            return int(fid)
+        parent = self.model.frames[fid]
+        placement = parent.placement * pin.SE3(np.eye(3), np.asarray(offset, dtype=float))
+        frame = pin.Frame(f"{link}_contact", parent.parentJoint, fid, placement, pin.FrameType.OP_FRAME)
+        return int(self.model.addFrame(frame))
 
     def q_pin(self, base_pos: np.ndarray, base_quat_xyzw: np.ndarray, q_joints: np.ndarray) -> np.ndarray:
         """Pinocchio configuration (nq,) from base position (3,) [m], orientation quaternion (x, y, z, w)

@@ -241,7 +241,7 @@ class MetricsRecorder(Observer):
         metrics: dict[str, Any] = {
             "scenario": scenario.name,
             "seed": scenario.seed,
-            "robot": scenario.robot,
+            "robot": ctrl.robot.desc.name,
             "perception": self._perception(),
             "success": bool(success),
             "fell": bool(fell),

@@ -8,6 +8,8 @@ contract of DESIGN.md (metrics.json), see :mod:`quadcrawl.sim.metrics`.
 from __future__ import annotations
 
 import json
+import logging
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,14 +17,19 @@ from typing import Any
 
 import numpy as np
 
-from quadcrawl.config import ControllerParams
-from quadcrawl.controller import build_controller
-from quadcrawl.sim.loop import ClosedLoop, FallCheck, GoalCheck, Observer, Progress, scenario_commands
+from quadcrawl.controller import Controller, build_controller
+from quadcrawl.interface import Command
+from quadcrawl.robot.gait import controller_params, is_reference, max_crawl_speed
+from quadcrawl.robot.model import RobotModel
+from quadcrawl.sim.loop import ClosedLoop, CommandSource, FallCheck, GoalCheck, Observer, Progress, scenario_commands
 from quadcrawl.sim.metrics import MetricsRecorder
 from quadcrawl.sim.scenario import Scenario
-from quadcrawl.sim.world import World
+from quadcrawl.sim.scenario.model import scenario_error
+from quadcrawl.sim.world import World, scenario_robot
 
-__all__ = ["RunOptions", "RunResult", "run_scenario"]
+__all__ = ["RunOptions", "RunResult", "run_scenario", "scenario_controller", "scenario_robot"]
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -44,15 +51,68 @@ class RunResult:
     series: dict[str, np.ndarray] = field(default_factory=dict)
 
 
+def scenario_controller(scenario: Scenario, robot: RobotModel | None = None) -> Controller:
+    """The controller of a scenario run: its robot's, with the parameters scaled to it
+    (:func:`~quadcrawl.robot.gait.controller_params`) and overridden by the scenario's ``controller`` table."""
+    robot = robot or scenario_robot(scenario)
+    params = controller_params(robot, scenario.controller, error=scenario_error(scenario.source or scenario.name))
+    perception = scenario.perception
+    return build_controller(params, robot=robot, perception_mode=perception.mode, map_age_s=perception.map_age_s)
+
+
+class _SpeedLimit:
+    """The set-point's horizontal speed clipped to ``v_max`` [m/s] (the robot's largest crawl speed); records
+    the first time it clipped and the largest speed asked for."""
+
+    def __init__(self, source: CommandSource, v_max: float) -> None:
+        self.source, self.v_max = source, v_max
+        self.first_t: float | None = None
+        self.asked = 0.0
+        self._last: tuple[Command | None, Command | None] = (None, None)  # (asked, given): built once per change
+
+    def __call__(self, t: float) -> Command:
+        cmd = self.source(t)
+        if cmd is self._last[0]:
+            return self._last[1]  # type: ignore[return-value]
+        given = self._clip(cmd, t)
+        self._last = (cmd, given)
+        return given
+
+    def _clip(self, cmd: Command, t: float) -> Command:
+        speed = math.hypot(cmd.vx, cmd.vy)
+        if speed <= self.v_max:
+            return cmd
+        if self.first_t is None:
+            self.first_t = t
+            log.warning(
+                "set-point %.3f m/s clipped to the robot's largest crawl speed %.3f m/s (from t=%.2f s)",
+                speed,
+                self.v_max,
+                t,
+            )
+        self.asked = max(self.asked, speed)
+        k = self.v_max / speed
+        return Command(cmd.vx * k, cmd.vy * k, cmd.yaw_rate)
+
+    def warning(self) -> str | None:
+        if self.first_t is None:
+            return None
+        return (
+            f"set-point speed {self.asked:.3f} m/s clipped to this robot's largest crawl speed {self.v_max:.3f} m/s "
+            f"(HyQ's scaled to its legs) from t={self.first_t:.2f} s"
+        )
+
+
 def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
-    """Simulate ``scenario`` for its duration (or until it falls / reaches the goal) and measure it."""
+    """Simulate ``scenario`` for its duration (or until it falls / reaches the goal) and measure it.
+
+    A robot other than HyQ crawls at most at its largest crawl speed (:func:`~quadcrawl.robot.gait.max_crawl_speed`):
+    a faster set-point is clipped to it, with a warning in the log and the metrics."""
     opts = options or RunOptions()
-    params = ControllerParams.from_table(scenario.controller)
     out = Path(opts.out_dir) if opts.out_dir is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)  # fail before simulating, not after
-    perception = scenario.perception
-    ctrl = build_controller(params, perception_mode=perception.mode, map_age_s=perception.map_age_s)
+    ctrl = scenario_controller(scenario)
     world = World(scenario, ctrl.posture, robot=ctrl.robot)
     fall, goal = FallCheck(), GoalCheck.of(scenario.goal)
     recorder = MetricsRecorder(scenario, fall, goal)
@@ -65,7 +125,13 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
         observers.append(video)
     if opts.progress is not None:
         observers.append(Progress(opts.progress))
-    ClosedLoop(world, ctrl, scenario_commands(scenario, ctrl)).run(scenario.duration_s, observers)
+    commands = scenario_commands(scenario, ctrl)
+    limit = None
+    if not is_reference(ctrl.robot):
+        commands = limit = _SpeedLimit(commands, max_crawl_speed(ctrl.robot))
+    ClosedLoop(world, ctrl, commands).run(scenario.duration_s, observers)
+    if limit is not None and limit.warning() is not None:
+        recorder.metrics["warnings"].append(limit.warning())
     if out is not None:
         (out / "metrics.json").write_text(json.dumps(recorder.metrics, indent=2) + "\n")
         if opts.write_log:

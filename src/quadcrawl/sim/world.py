@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import math
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -18,8 +19,10 @@ from quadcrawl.interface import JointReadings, Sensors
 from quadcrawl.mathx.rotations import cross, quat_xyzw_to_matrix
 from quadcrawl.robot.bounds import trunk_bounding_box
 from quadcrawl.robot.description import load_description
+from quadcrawl.robot.gait import controller_defaults, is_reference
 from quadcrawl.robot.mjcf import add_robot
 from quadcrawl.robot.model import LegKinematics, RobotModel
+from quadcrawl.robot.robots import robot_spec
 from quadcrawl.sim.bodies import RopeBody, StartPose, add_disturbance_bodies
 from quadcrawl.sim.bridge import MjRobotIO, TruthState
 from quadcrawl.sim.disturbances import Disturbances
@@ -43,6 +46,25 @@ def _yaw_quat_xyzw(yaw: float) -> np.ndarray:
 FRICTION_IMPRATIO = 10.0  # MuJoCo's ratio of frictional to normal constraint impedance [-]
 
 
+def scenario_robot(scenario: Scenario) -> RobotModel:
+    """The model of the scenario's robot: a built-in by name, or the user's table (a relative ``urdf`` is
+    looked up beside the scenario file first). Raises ConfigError naming the robot's key that is wrong."""
+    source = Path(scenario.source)
+    base = source.parent if scenario.source.endswith(".toml") and source.is_file() else None
+    return RobotModel(load_description(robot_spec(scenario.robot, base)))
+
+
+def _standing_share(robot: RobotModel) -> float:
+    """The robot's base height standing in its default posture over HyQ's in its own (feet on the ground)."""
+
+    def height(model: RobotModel) -> float:
+        p = controller_defaults(model)
+        feet = LegKinematics(model).foot_positions(model.posture(p.posture_front, p.posture_hind))
+        return float(model.foot_radius - feet[:, 2].mean())
+
+    return height(robot) / height(RobotModel(load_description("hyq")))
+
+
 class World:
     """A compiled MuJoCo world for ``scenario`` with the robot standing at the start in ``posture``.
 
@@ -52,8 +74,10 @@ class World:
 
     def __init__(self, scenario: Scenario, posture: np.ndarray, robot: RobotModel | None = None) -> None:
         self.scenario = scenario
-        desc = load_description(scenario.robot)
-        self.robot = robot or RobotModel(desc)
+        self.robot = robot or scenario_robot(scenario)
+        desc = self.robot.desc
+        # the fall height: HyQ's, scaled by the robot's standing base height (exactly HyQ's for HyQ)
+        self.fall_height_m = FALL_HEIGHT_M if is_reference(self.robot) else FALL_HEIGHT_M * _standing_share(self.robot)
         # spawned children are numbered: the first three are those of the worlds before the height map existed
         seeds = np.random.SeedSequence(scenario.seed).spawn(4)
         rng_terrain, rng_dist, rng_sensors = (np.random.default_rng(s) for s in seeds[:3])
@@ -249,15 +273,15 @@ class World:
         return self.io.trunk_touches(self.data)
 
     def fall_check(self) -> str | None:
-        """Why the robot counts as fallen now, or None: the base origin less than ``FALL_HEIGHT_M`` above the
-        course ground, the trunk tilted more than ``FALL_TILT_DEG`` from the vertical, or the trunk touching
+        """Why the robot counts as fallen now, or None: the base origin less than ``fall_height_m`` (HyQ's
+        ``FALL_HEIGHT_M``, scaled by the robot's standing height) above the course ground, the trunk tilted more than ``FALL_TILT_DEG`` from the vertical, or the trunk touching
         anything. The one fall test of every run and experiment."""
         io, data = self.io, self.data
         qpos = data.qpos
         i = io.free_qpos
         base_x, base_z = float(qpos[i]), float(qpos[i + 2])
         height = base_z - float(self.terrain.ground_height_at(base_x))
-        if height < FALL_HEIGHT_M:
+        if height < self.fall_height_m:
             return f"trunk {height:.2f} m above the ground at t={self.time:.2f} s"
         _w, qx, qy, _z = qpos[i + 3 : i + 7].tolist()
         r22 = 1 - 2 * (qx * qx + qy * qy)  # R_WB[2, 2] of the base quaternion: cos(tilt)

@@ -9,6 +9,7 @@ from typing import Any
 
 from quadcrawl.config import ControllerParams, canonical_table
 from quadcrawl.errors import ScenarioError
+from quadcrawl.robot.robots import UserRobot, robot_names
 from quadcrawl.schema import ErrorFactory, Schema, format_number, from_table, param, to_dict
 from quadcrawl.sim.scenario.elements import (
     Box,
@@ -37,7 +38,7 @@ __all__ = [
 ]
 
 PERCEPTION_MODES = ("blind", "vision", "auto")
-ROBOTS = ("hyq",)
+ROBOTS = robot_names()
 
 
 def scenario_error(source: str) -> ErrorFactory:
@@ -236,7 +237,11 @@ class Scenario(_Table, path=""):
     name: str = param(doc="the scenario's name (not empty)")
     description: str = param("", doc="what it shows; its first line is listed by `quadcrawl list`")
     duration_s: float = param(unit="s", gt=0.0, doc="stop after this much simulated time")
-    robot: str = param("hyq", choices=ROBOTS, doc="the robot")
+    robot: str | UserRobot = param(
+        "hyq",
+        choices=ROBOTS,
+        doc="a built-in robot by name, or a table for a user's own (robot.* below; README, 'Other robots')",
+    )
     seed: int = param(0, ge=0, doc="seed of every random draw (stones, bricks, noise, disturbances)")
     start: Start = param(Start(), doc="initial placement")
     goal: Goal = param(Goal(), doc="success criterion")
