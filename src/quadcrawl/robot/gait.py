@@ -135,10 +135,12 @@ def _hyq() -> tuple[RobotModel, dict[str, float]]:
     shares = {
         "leg_length": L,
         "mass": robot.mass,
-        "depth": float(np.mean(hfe[:, 2] - feet[:, 2])) / L,  # foot below its HFE (zero posture), per L
+        # the foot's distance from its HAA joint standing, per the leg's reach
+        "extension": float(np.mean(np.linalg.norm(feet - g["joints"][:, 0], axis=1))) / _reach(robot, g),
         "width": float(feet[[0, 2], 1].mean() - feet[[1, 3], 1].mean()) / x_spread,  # stance width per hip spread
         "body": p.body_height_m / _com_height(robot, posture, feet),  # body height per standing CoM height
         "reach": p.leg_reach_m / _reach(robot, g),
+        "reflex_margin": p.height_reflex.margin_m / _reach(robot, g),
     }
     return robot, shares
 
@@ -180,6 +182,7 @@ class NominalStance:
     body_height_m: float  # h_r: HyQ's share of the CoM height above the feet at that posture
     stance_offset_y_m: float  # off_y of eq. (12): the feet's lateral distance from their hips
     leg_reach_m: float  # HyQ's share of the longest HAA-to-foot distance
+    height_reflex_margin_m: float  # HyQ's share of it, too
 
 
 def _kfe_sign(robot: RobotModel, leg: int) -> int | None:
@@ -209,11 +212,17 @@ def nominal_stance(robot: RobotModel, scale: RobotScale | None = None) -> Nomina
     desc = robot.desc
     g = _zero_geometry(robot)
     hfe, feet0 = g["joints"][:, 1], g["feet"]
-    L = scale.leg_length_m
     x_spread = float(hfe[:2, 0].mean() - hfe[2:, 0].mean())
     side = np.array([1.0, -1.0, 1.0, -1.0])
     half_width = max(ref["width"] * x_spread / 2.0, float(np.abs(feet0[:, 1]).min()))
-    target = np.column_stack([hfe[:, 0], side * half_width, hfe[:, 2] - ref["depth"] * L])
+    reach = _reach(robot, g)
+    haa = g["joints"][:, 0]
+    # below the HFE joint, as wide as HyQ's stance, as far from the HAA joint as HyQ's feet (per reach)
+    dx, dy = hfe[:, 0] - haa[:, 0], side * half_width - haa[:, 1]
+    dz2 = (ref["extension"] * reach) ** 2 - dx**2 - dy**2
+    if np.any(dz2 <= 0.0):
+        raise ConfigError(f"robot {desc.name!r}: the legs are too short for a stance as wide as HyQ's")
+    target = np.column_stack([hfe[:, 0], side * half_width, haa[:, 2] - np.sqrt(dz2)])
     wanted: list[str | None] = []
     for i in range(4):
         direction = desc.knees[0 if i < 2 else 1] if desc.knees is not None else None
@@ -246,8 +255,8 @@ def nominal_stance(robot: RobotModel, scale: RobotScale | None = None) -> Nomina
     missing = [LEGS[i] for i in range(4) if i not in best]
     if missing:
         raise ConfigError(
-            f"robot {desc.name!r}: no standing posture found for {missing} (feet below the hips at "
-            f"{ref['depth'] * L:.3f} m, within the joint limits)"
+            f"robot {desc.name!r}: no standing posture found for {missing} (feet {ref['extension'] * reach:.3f} m "
+            "from the HAA joints, within the joint limits)"
         )
     posture = np.concatenate([best[i] for i in range(4)])
     mirrored = robot.posture(best[0], best[2])
@@ -265,7 +274,8 @@ def nominal_stance(robot: RobotModel, scale: RobotScale | None = None) -> Nomina
         posture_hind=tuple(float(v) for v in best[2]),  # type: ignore[arg-type]
         body_height_m=ref["body"] * _com_height(robot, posture, feet),
         stance_offset_y_m=float(np.mean(np.abs(feet[:, 1] - hips[:, 1]))),
-        leg_reach_m=ref["reach"] * _reach(robot, g),
+        leg_reach_m=ref["reach"] * reach,
+        height_reflex_margin_m=ref["reflex_margin"] * reach,
     )
 
 
@@ -310,6 +320,7 @@ def controller_defaults(robot: RobotModel) -> ControllerParams:
         body_height_m=stance.body_height_m,
         leg_reach_m=stance.leg_reach_m,
         stepping=stepping,
+        height_reflex=dataclasses.replace(p.height_reflex, margin_m=stance.height_reflex_margin_m),
     )
 
 
