@@ -456,7 +456,7 @@ class ControllerParams(Schema, path="controller"):
     body_height_m: float | None = param(
         0.52,
         unit="m",
-        ge=0.2,
+        ge=0.05,
         le=0.9,
         doc="h_r, CoM height above the terrain plane (None in code: the height at start)",
     )

@@ -253,7 +253,9 @@ def load_description(robot: str | RobotSpec = "hyq") -> RobotDescription:
             )
         elif spheres[0] != 0:  # the contact sphere first: the MuJoCo geom named after the link is the sphere
             cols = info.collisions
-            links[feet[leg]] = replace(info, collisions=(cols[spheres[0]], *cols[: spheres[0]], *cols[spheres[0] + 1 :]))
+            links[feet[leg]] = replace(
+                info, collisions=(cols[spheres[0]], *cols[: spheres[0]], *cols[spheres[0] + 1 :])
+            )
         sphere = links[feet[leg]].collisions[0]
         radii[leg], offsets[leg] = sphere.size[0], np.array(sphere.pos, dtype=float)
     if max(radii.values()) - min(radii.values()) > 1e-9:

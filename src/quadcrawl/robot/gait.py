@@ -195,7 +195,7 @@ def _kfe_sign(robot: RobotModel, leg: int) -> int | None:
 
 
 def _knee_direction(knee: np.ndarray, hfe: np.ndarray, foot: np.ndarray) -> str:
-    """"forward" when the knee lies ahead of the line from the HFE joint to the foot (seen from the side)."""
+    """ "forward" when the knee lies ahead of the line from the HFE joint to the foot (seen from the side)."""
     d = foot[[0, 2]] - hfe[[0, 2]]
     k = knee[[0, 2]] - hfe[[0, 2]]
     # the side of the knee: the cross product's sign, the line pointing down
@@ -264,7 +264,8 @@ def nominal_stance(robot: RobotModel, scale: RobotScale | None = None) -> Nomina
         if not np.allclose(posture[3 * i : 3 * i + 3], mirrored[3 * i : 3 * i + 3], atol=1e-3):
             raise ConfigError(
                 f"robot {desc.name!r}: the {LEGS[i]} leg does not stand as the mirror image of {LEGS[i - 1]} "
-                f"({posture[3 * i : 3 * i + 3].round(3).tolist()} against {mirrored[3 * i : 3 * i + 3].round(3).tolist()})"
+                f"({posture[3 * i : 3 * i + 3].round(3).tolist()} against "
+                f"{mirrored[3 * i : 3 * i + 3].round(3).tolist()})"
             )
     posture = mirrored
     feet = kin.foot_positions(posture)

@@ -32,6 +32,7 @@ ROBOT_CONAFFINITY = 1
 ROBOT_FRICTION = (0.01, 0.005, 0.0001)  # MuJoCo takes the max of the pair: the terrain's friction rules
 _HIP_CAPSULE_RADIUS = 0.045  # [m]
 _THIGH_CAPSULE_RADIUS = 0.035  # [m]
+_SHIN_CAPSULE_RADIUS = 0.02  # [m] HyQ's shin cylinder's
 _TRUNK_HALF_HEIGHT = 0.075  # [m]
 _TRUNK_MARGIN_X = 0.07  # [m] the trunk's box reaches this far beyond the hips along x
 _HYQ_THIGH_M = 0.35  # [m] HyQ's thigh (HFE to KFE): the sizes above are HyQ's, scaled by a robot's thigh
@@ -117,13 +118,16 @@ def _add_collisions(body, desc: RobotDescription, merged: _Merged, moving: list,
     names = []
     scale = _size_scale(desc)
     thighs = {desc.joints[leg[1]].child for leg in desc.leg_joint_names.values()}
+    shanks = {desc.joints[names[2]].child: desc.foot_link_names[leg] for leg, names in desc.leg_joint_names.items()}
+    frames = {link: (pos, rot) for link, pos, rot in merged.frames}
     for link, pos, rot in merged.frames:
         for k, col in enumerate(desc.links[link].collisions):
             g_pos, g_rot = pos + rot @ col.pos, rot @ col.rot
             name = f"{link}" if k == 0 else f"{link}_{k}"
             kids = [j for j in desc.children(link) if j.kind != "fixed"]
+            shank_to_foot = link in shanks and shanks[link] in frames
             if col.kind not in ("sphere", "cylinder", "box") and not (is_root and link == merged.named_link):
-                if not kids:
+                if not kids and not shank_to_foot:
                     continue  # a mesh with nothing to span: no collision shape
             geom = body.add_geom(name=name)
             if col.kind == "sphere":
@@ -146,9 +150,14 @@ def _add_collisions(body, desc: RobotDescription, merged: _Merged, moving: list,
                 geom.size = half
                 g_pos, g_rot = pos, rot
             else:
-                # A mesh MuJoCo cannot read: a capsule from the link origin to its moving child joint.
-                end = pos + rot @ kids[0].pos
-                radius = (_THIGH_CAPSULE_RADIUS if link in thighs else _HIP_CAPSULE_RADIUS) * scale
+                # A mesh MuJoCo cannot read: a capsule from the link origin to its moving child joint (a
+                # shank's: to its foot, as thin as HyQ's shin).
+                if kids:
+                    end = pos + rot @ kids[0].pos
+                    radius = (_THIGH_CAPSULE_RADIUS if link in thighs else _HIP_CAPSULE_RADIUS) * scale
+                else:
+                    end = frames[shanks[link]][0]
+                    radius = _SHIN_CAPSULE_RADIUS * scale
                 geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
                 geom.fromto = np.concatenate([pos, end])
                 geom.size = [radius, 0, 0]
@@ -180,9 +189,7 @@ def add_robot(spec: mujoco.MjSpec, desc: RobotDescription) -> MjRobotNames:
     joint_to_actuator: dict[str, str] = {}
     all_geoms: dict[str, list[str]] = {}
     foot_offsets = {  # foot link -> its contact sphere's centre, where that is off the link's origin
-        desc.foot_link_names[leg]: np.asarray(off, dtype=float)
-        for leg, off in desc.foot_offsets.items()
-        if np.any(off)
+        desc.foot_link_names[leg]: np.asarray(off, dtype=float) for leg, off in desc.foot_offsets.items() if np.any(off)
     }
 
     def build(parent, link: str, joint, pos: np.ndarray, rot: np.ndarray) -> None:

@@ -274,8 +274,9 @@ class World:
 
     def fall_check(self) -> str | None:
         """Why the robot counts as fallen now, or None: the base origin less than ``fall_height_m`` (HyQ's
-        ``FALL_HEIGHT_M``, scaled by the robot's standing height) above the course ground, the trunk tilted more than ``FALL_TILT_DEG`` from the vertical, or the trunk touching
-        anything. The one fall test of every run and experiment."""
+        ``FALL_HEIGHT_M``, scaled by the robot's standing height) above the course ground, the trunk tilted
+        more than ``FALL_TILT_DEG`` from the vertical, or the trunk touching anything. The one fall test of
+        every run and experiment."""
         io, data = self.io, self.data
         qpos = data.qpos
         i = io.free_qpos
