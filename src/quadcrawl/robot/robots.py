@@ -137,11 +137,16 @@ class UserRobot(Schema, path="robot"):
     urdf: str = param(doc="path of the URDF (relative: to the scenario file's folder, else the working folder)")
     name: str = param("", doc="the robot's name in the metrics (default: the URDF's file name)")
     package_dirs: tuple[str, ...] = param((), doc="folders holding the URDF's package:// packages (meshes)")
-    feet: Feet | None = param(None, doc="foot link of each leg (default: derived)")
+    feet: Feet | None = param(
+        None, doc="foot links, { LF = ..., RF = ..., LH = ..., RH = ... } (default: derived from the legs' chains)"
+    )
     foot_radius_m: float | None = param(
         None, unit="m", gt=0.0, doc="foot radius (default: the foot link's collision sphere)"
     )
-    knees: Knees | None = param(None, doc="knee directions (default: derived from the knee limits)")
+    knees: Knees | None = param(
+        None,
+        doc="{ front = 'forward'|'backward', hind = ... }: where the knees point (default: from the knee limits)",
+    )
 
     def spec(self, base_dir: Path | None = None) -> RobotSpec:
         """The :class:`RobotSpec` (paths relative to ``base_dir`` where it is given and they exist there)."""
