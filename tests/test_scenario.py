@@ -206,7 +206,7 @@ STAIRS = {"type": "stairs", "x": 0.0, "rise": 0.1, "tread": 0.4, "count": 3}
         (minimal(duration_s="10"), r"duration_s: must be a number, got a string"),
         (minimal(duration_s=float("nan")), r"duration_s: must be a finite number"),
         (minimal(colour="red"), r"colour: unknown key \(allowed: name, description, duration_s"),
-        (minimal(robot="anymal"), r"robot: unknown value 'anymal' \(allowed: 'hyq', 'anymal_c', 'a1', 'go1', 'laikago'\)"),
+        (minimal(robot="anymal"), r"robot: unknown value 'anymal' \(allowed: 'hyq', 'anymal_c', 'a1', 'go1'"),
         (minimal(seed=1.5), r"seed: must be an integer"),
         (minimal(seed=-1), r"seed: must be >= 0"),
         (

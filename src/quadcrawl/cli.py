@@ -168,6 +168,9 @@ def _cmd_list(_args) -> int:
     print("experiments:")
     for name, exp in sorted(EXPERIMENTS.items()):
         print(f"  {name:<20} {exp.description}")
+    from quadcrawl.robot.robots import robot_names
+
+    print(f"robots (--robot NAME, or a robot table with a urdf): {', '.join(robot_names())}")
     return 0
 
 

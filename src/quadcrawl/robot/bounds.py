@@ -74,6 +74,9 @@ def _mesh_path(desc: RobotDescription, uri: str) -> Path:
         # package://<package>/<rest> relative to the folder holding the package (the URDF lies at
         # <share>/<package>/robots/<robot>_description/robots/<file>.urdf)
         package, _, rest = uri[len("package://") :].partition("/")
+        for folder in desc.package_dirs:  # a user's package folders first (the robot table's package_dirs)
+            if (folder / package / rest).is_file():
+                return folder / package / rest
         for parent in desc.urdf_path.parents:
             if parent.name == package:
                 return parent / rest

@@ -328,7 +328,8 @@ class Scenario(_Table, path=""):
 
     @property
     def controller_params(self) -> ControllerParams:
-        """The controller's parameters: the defaults overridden by the ``controller`` table."""
+        """The controller's parameters for HyQ: the defaults overridden by the ``controller`` table (another
+        robot's are its scaled defaults overridden so: :func:`quadcrawl.robot.gait.controller_params`)."""
         return ControllerParams.from_table(self.controller, error=scenario_error(self.source))
 
 
