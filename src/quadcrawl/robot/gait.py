@@ -138,6 +138,7 @@ def _hyq() -> tuple[RobotModel, dict[str, float]]:
         # the foot's distance from its HAA joint standing, per the leg's reach
         "extension": float(np.mean(np.linalg.norm(feet - g["joints"][:, 0], axis=1))) / _reach(robot, g),
         "width": float(feet[[0, 2], 1].mean() - feet[[1, 3], 1].mean()) / x_spread,  # stance width per hip spread
+        "half_width": float(np.abs(feet[:, 1]).mean()),  # [m] the feet's distance from the sagittal plane
         "body": p.body_height_m / _com_height(robot, posture, feet),  # body height per standing CoM height
         "reach": p.leg_reach_m / _reach(robot, g),
         "reflex_margin": p.height_reflex.margin_m / _reach(robot, g),
@@ -214,7 +215,10 @@ def nominal_stance(robot: RobotModel, scale: RobotScale | None = None) -> Nomina
     hfe, feet0 = g["joints"][:, 1], g["feet"]
     x_spread = float(hfe[:2, 0].mean() - hfe[2:, 0].mean())
     side = np.array([1.0, -1.0, 1.0, -1.0])
-    half_width = max(ref["width"] * x_spread / 2.0, float(np.abs(feet0[:, 1]).min()))
+    # as wide as HyQ's stance for the hip spread and for the leg length, at least as wide as the legs hang
+    half_width = max(
+        ref["width"] * x_spread / 2.0, ref["half_width"] * scale.length, float(np.abs(feet0[:, 1]).min())
+    )
     reach = _reach(robot, g)
     haa = g["joints"][:, 0]
     # below the HFE joint, as wide as HyQ's stance, as far from the HAA joint as HyQ's feet (per reach)
