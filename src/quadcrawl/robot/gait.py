@@ -216,9 +216,7 @@ def nominal_stance(robot: RobotModel, scale: RobotScale | None = None) -> Nomina
     x_spread = float(hfe[:2, 0].mean() - hfe[2:, 0].mean())
     side = np.array([1.0, -1.0, 1.0, -1.0])
     # as wide as HyQ's stance for the hip spread and for the leg length, at least as wide as the legs hang
-    half_width = max(
-        ref["width"] * x_spread / 2.0, ref["half_width"] * scale.length, float(np.abs(feet0[:, 1]).min())
-    )
+    half_width = max(ref["width"] * x_spread / 2.0, ref["half_width"] * scale.length, float(np.abs(feet0[:, 1]).min()))
     reach = _reach(robot, g)
     haa = g["joints"][:, 0]
     # below the HFE joint, as wide as HyQ's stance, as far from the HAA joint as HyQ's feet (per reach)
