@@ -26,8 +26,10 @@ __all__ = [
     "JointInfo",
     "LinkInfo",
     "RobotDescription",
+    "VisualInfo",
     "hyq_urdf_path",
     "load_description",
+    "resolve_mesh_uri",
     "rpy_to_matrix",
 ]
 
@@ -62,6 +64,27 @@ class CollisionInfo:
 
 
 @dataclass(frozen=True)
+class VisualInfo:
+    """A URDF visual element (what the robot looks like; never collides, never weighs).
+
+    ``kind`` is "sphere", "cylinder", "box" or "mesh"; size as :class:`CollisionInfo`'s. A mesh: ``mesh_uri``
+    as the URDF writes it (``package://...``, ``file://...`` or a path relative to the URDF), ``mesh_path``
+    the file it resolves to (None when it resolves to no file), ``scale`` (3,). pos (3,) [m] and rot (3, 3)
+    place it in the link frame. ``rgba`` (4,) the URDF material's colour (inline or named at the top level),
+    None when the URDF gives none (a mesh then keeps its own colours).
+    """
+
+    kind: str
+    size: tuple[float, ...]
+    pos: np.ndarray
+    rot: np.ndarray
+    mesh_uri: str = ""
+    mesh_path: Path | None = None
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    rgba: tuple[float, float, float, float] | None = None
+
+
+@dataclass(frozen=True)
 class LinkInfo:
     """A URDF link's inertial data, in the link frame.
 
@@ -76,6 +99,7 @@ class LinkInfo:
     inertia: np.ndarray
     inertia_fixed: bool = False
     collisions: tuple[CollisionInfo, ...] = ()
+    visuals: tuple[VisualInfo, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -173,15 +197,80 @@ def _parse_collision(el: ET.Element) -> CollisionInfo:
     return CollisionInfo("mesh", (), pos, rot, mesh=shape.attrib.get("filename", ""))
 
 
-def _parse_urdf(path: Path) -> tuple[str, dict[str, LinkInfo], dict[str, JointInfo]]:
+def resolve_mesh_uri(uri: str, urdf_path: Path, package_dirs: tuple[Path, ...] = ()) -> Path | None:
+    """The file a URDF mesh ``uri`` names, or None when there is none.
+
+    ``package://NAME/REST`` (ROS): ``DIR/NAME/REST`` for a directory DIR of ``package_dirs``, or ``DIR/REST``
+    when DIR is itself the package NAME; then the same for each directory above the URDF (a description laid
+    out as ROS packages: ``.../NAME/robots/x.urdf`` or ``.../share/NAME/...``). ``file://PATH``: PATH.
+    Anything else: a path, relative to the URDF's directory unless absolute.
+    """
+    if uri.startswith("package://"):
+        name, _, rest = uri[len("package://") :].partition("/")
+        dirs = [Path(d) for d in package_dirs] + list(Path(urdf_path).resolve().parents)
+        for d in dirs:
+            for candidate in (d / name / rest, d / rest if d.name == name else None):
+                if candidate is not None and candidate.is_file():
+                    return candidate
+        return None
+    path = Path(uri[len("file://") :]) if uri.startswith("file://") else Path(uri)
+    if not path.is_absolute():
+        path = Path(urdf_path).parent / path
+    return path if path.is_file() else None
+
+
+def _materials(root: ET.Element) -> dict[str, tuple[float, float, float, float]]:
+    """The colours of the URDF's named top-level materials (those with a <color rgba>)."""
+    out = {}
+    for m in root.findall("material"):
+        colour = m.find("color")
+        if "name" in m.attrib and colour is not None and "rgba" in colour.attrib:
+            out[m.attrib["name"]] = tuple(float(v) for v in _floats(colour.attrib["rgba"], 4))
+    return out
+
+
+def _parse_visual(
+    el: ET.Element, urdf_path: Path, package_dirs: tuple[Path, ...], materials: dict
+) -> VisualInfo | None:
+    """A <visual> element (None: no geometry in it, or one URDF does not define)."""
+    shape_el = el.find("geometry")
+    if shape_el is None or not len(shape_el) or shape_el[0].tag not in ("sphere", "cylinder", "box", "mesh"):
+        return None
+    geom = _parse_collision(el)  # the same <origin> and <geometry> as a collision element
+    rgba = None
+    mat = el.find("material")
+    if mat is not None:
+        colour = mat.find("color")
+        if colour is not None and "rgba" in colour.attrib:
+            rgba = tuple(float(v) for v in _floats(colour.attrib["rgba"], 4))
+        else:
+            rgba = materials.get(mat.attrib.get("name", ""))
+    if geom.kind != "mesh":
+        return VisualInfo(geom.kind, geom.size, geom.pos, geom.rot, rgba=rgba)
+    scale = tuple(float(v) for v in _floats(shape_el[0].attrib.get("scale"), 3, 1.0))
+    path = resolve_mesh_uri(geom.mesh, urdf_path, package_dirs)
+    if path is None:
+        log.warning("URDF %s: visual mesh %r not found", urdf_path, geom.mesh)
+    return VisualInfo("mesh", (), geom.pos, geom.rot, geom.mesh, path, scale, rgba)  # type: ignore[arg-type]
+
+
+def _parse_urdf(
+    path: Path, package_dirs: tuple[Path, ...] = ()
+) -> tuple[str, dict[str, LinkInfo], dict[str, JointInfo]]:
+    """Root link, links and joints of the URDF at ``path``; ``package_dirs`` resolve its visual meshes'
+    ``package://`` URIs (:func:`resolve_mesh_uri`)."""
     root = ET.parse(path).getroot()
+    materials = _materials(root)
     links: dict[str, LinkInfo] = {}
     for el in root.findall("link"):
         name = el.attrib["name"]
         collisions = tuple(_parse_collision(c) for c in el.findall("collision"))
+        visuals = tuple(
+            v for v in (_parse_visual(c, path, package_dirs, materials) for c in el.findall("visual")) if v is not None
+        )
         inertial = el.find("inertial")
         if inertial is None:
-            links[name] = LinkInfo(name, 0.0, np.zeros(3), np.zeros((3, 3)), collisions=collisions)
+            links[name] = LinkInfo(name, 0.0, np.zeros(3), np.zeros((3, 3)), collisions=collisions, visuals=visuals)
             continue
         origin = inertial.find("origin")
         com = _floats(origin.attrib.get("xyz") if origin is not None else None, 3)
@@ -196,7 +285,7 @@ def _parse_urdf(path: Path) -> tuple[str, dict[str, LinkInfo], dict[str, JointIn
         inertia, fixed = _fix_inertia(mass, inertia)
         if fixed:
             log.debug("link %s: degenerate inertia replaced by a %.3g kg solid sphere's", name, mass)
-        links[name] = LinkInfo(name, mass, com, inertia, fixed, collisions)
+        links[name] = LinkInfo(name, mass, com, inertia, fixed, collisions, visuals)
     joints: dict[str, JointInfo] = {}
     for el in root.findall("joint"):
         origin = el.find("origin")

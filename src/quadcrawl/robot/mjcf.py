@@ -10,19 +10,30 @@ Rules (so that both models hold the same robot):
   massless links were already replaced by :mod:`quadcrawl.robot.description`;
 - collision shapes: URDF primitives are kept (HyQ's cylinder shins and sphere feet); meshes MuJoCo cannot
   read (.dae) are replaced by a capsule from the link origin to its child joint (hip assemblies and
-  thighs), and the root's by a box spanning the hips (the trunk).
+  thighs), and the root's by a box spanning the hips (the trunk);
+- visual shapes (what the robot looks like): the URDF's ``<visual>`` elements become visual-only geoms
+  (contype = conaffinity = 0, no mass: the bodies' inertias are explicit) in :data:`ROBOT_VISUAL_GEOM_GROUP`,
+  their meshes converted and cached by :mod:`quadcrawl.robot.visual_meshes`. When every visual element
+  could be built, the collision geoms move to :data:`ROBOT_COLLISION_GEOM_GROUP`, which MuJoCo does not draw
+  by default (the viewer shows them with key 3): the video and the viewer show the robot as it looks, and
+  the physics is that of the primitives alone, bit for bit.
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from quadcrawl.robot.description import LEGS, RobotDescription
+from quadcrawl.errors import ConfigError
+from quadcrawl.robot.description import LEGS, RobotDescription, VisualInfo
+from quadcrawl.robot.visual_meshes import load_visual_mesh
 
-__all__ = ["MjRobotNames", "add_robot"]
+__all__ = ["ROBOT_COLLISION_GEOM_GROUP", "ROBOT_VISUAL_GEOM_GROUP", "MjRobotNames", "add_robot"]
+
+log = logging.getLogger(__name__)
 
 ROBOT_CONTYPE = 2  # robot geoms collide with terrain (conaffinity 1) but not with each other
 ROBOT_CONAFFINITY = 1
@@ -30,6 +41,12 @@ ROBOT_FRICTION = (0.01, 0.005, 0.0001)  # MuJoCo takes the max of the pair: the 
 _HIP_CAPSULE_RADIUS = 0.045  # [m]
 _THIGH_CAPSULE_RADIUS = 0.035  # [m]
 _TRUNK_HALF_HEIGHT = 0.075  # [m]
+# MuJoCo geom groups of the robot. Groups 1 and 2 are the terrain's (what the height map's rays see,
+# sim/terrain.py); mjvOption draws groups 0-2 by default. The visual shapes are drawn, the collision shapes
+# (where the visual ones replace them) are not.
+ROBOT_VISUAL_GEOM_GROUP = 0
+ROBOT_COLLISION_GEOM_GROUP = 3
+_DEFAULT_VISUAL_RGBA = (0.82, 0.83, 0.86, 1.0)  # a visual that gives no colour (URDF nor mesh file)
 
 
 @dataclass(frozen=True)
@@ -47,6 +64,7 @@ class MjRobotNames:
     imu_site: str
     foot_force_sensors: dict[str, str]  # contact sensors: net contact force on each foot geom, world frame
     trunk_contact_sensor: str  # contact sensor: number of contacts on the trunk body's geoms
+    visual_geoms: tuple[str, ...] = ()  # visual-only geoms (ROBOT_VISUAL_GEOM_GROUP), empty without visuals
 
 
 _CONTACT_DATA_FOUND = 1  # contact sensor "data" bit: found (the number of matching contacts)
@@ -146,6 +164,64 @@ def _add_collisions(body, desc: RobotDescription, merged: _Merged, moving: list,
     return names
 
 
+class _Visuals:
+    """Adds a URDF link's visual elements to its MuJoCo body as visual-only geoms; each mesh file (and scale)
+    becomes MuJoCo meshes once, shared by the links that show it (HyQ's four legs)."""
+
+    def __init__(self, spec: mujoco.MjSpec) -> None:
+        self.spec = spec
+        self.meshes: dict[tuple, list[tuple[str, tuple | None]]] = {}  # (path, scale) -> [(mesh name, rgba)]
+        self.names: list[str] = []
+        self.missing = 0  # visual elements that could not be built
+
+    def add(self, body, link: str, visuals: tuple[VisualInfo, ...], pos: np.ndarray, rot: np.ndarray) -> None:
+        for k, vis in enumerate(visuals):
+            g_pos, g_quat = pos + rot @ vis.pos, _quat(rot @ vis.rot)
+            shapes = self._shapes(vis)
+            if shapes is None:
+                self.missing += 1
+                continue
+            for i, (kind, size, mesh, rgba) in enumerate(shapes):
+                name = f"{link}_visual{k}" + (f"_{i}" if len(shapes) > 1 else "")
+                geom = body.add_geom(name=name, type=kind, pos=g_pos, quat=g_quat)
+                if mesh:
+                    geom.meshname = mesh
+                else:
+                    geom.size = size
+                geom.contype = geom.conaffinity = 0
+                geom.group = ROBOT_VISUAL_GEOM_GROUP
+                geom.mass = 0.0
+                geom.rgba = list(vis.rgba or rgba or _DEFAULT_VISUAL_RGBA)  # the URDF's colour first
+                self.names.append(name)
+
+    def _shapes(self, vis: VisualInfo) -> list[tuple] | None:
+        """[(geom type, size, mesh name, the file's rgba)] for one visual element; None: not buildable."""
+        if vis.kind == "sphere":
+            return [(mujoco.mjtGeom.mjGEOM_SPHERE, [vis.size[0], 0, 0], "", None)]
+        if vis.kind == "cylinder":
+            return [(mujoco.mjtGeom.mjGEOM_CYLINDER, [vis.size[0], vis.size[1] / 2, 0], "", None)]
+        if vis.kind == "box":
+            return [(mujoco.mjtGeom.mjGEOM_BOX, [s / 2 for s in vis.size], "", None)]
+        if vis.mesh_path is None:
+            return None  # the URI resolved to no file (description.py warned)
+        key = (str(vis.mesh_path), tuple(vis.scale))
+        if key not in self.meshes:
+            try:
+                parts = load_visual_mesh(vis.mesh_path, vis.scale)
+            except ConfigError as exc:
+                log.warning("%s: drawn with the collision shapes", exc)
+                return None
+            entries = []
+            for i, part in enumerate(parts):
+                mesh = self.spec.add_mesh(name=f"visual_{len(self.meshes)}_{vis.mesh_path.stem}_{i}")
+                mesh.uservert = part.vertices.ravel()
+                mesh.userface = part.faces.ravel()
+                mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL  # open and flat parts too; never used
+                entries.append((mesh.name, part.rgba))
+            self.meshes[key] = entries
+        return [(mujoco.mjtGeom.mjGEOM_MESH, None, name, rgba) for name, rgba in self.meshes[key]]
+
+
 def _style(geom) -> None:
     geom.contype = ROBOT_CONTYPE
     geom.conaffinity = ROBOT_CONAFFINITY
@@ -154,15 +230,17 @@ def _style(geom) -> None:
     geom.rgba = [0.82, 0.83, 0.86, 1.0]
 
 
-def add_robot(spec: mujoco.MjSpec, desc: RobotDescription) -> MjRobotNames:
+def add_robot(spec: mujoco.MjSpec, desc: RobotDescription, visuals: bool = True) -> MjRobotNames:
     """Add ``desc`` under ``spec.worldbody`` with a free joint at the world origin; return its element names.
 
     Every moving URDF joint gets a torque motor (gear 1) whose control and force range is the URDF effort.
+    ``visuals``: add the URDF's visual shapes as visual-only geoms (the physics is the same either way).
     """
     spec.compiler.degree = False  # joint ranges (and any Euler angles in this spec) are in radians
     sites: dict[str, str] = {}
     joint_to_actuator: dict[str, str] = {}
     all_geoms: dict[str, list[str]] = {}
+    shown = _Visuals(spec)
 
     def build(parent, link: str, joint, pos: np.ndarray, rot: np.ndarray) -> None:
         merged = _Merged()
@@ -192,6 +270,9 @@ def add_robot(spec: mujoco.MjSpec, desc: RobotDescription) -> MjRobotNames:
             act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
             joint_to_actuator[joint.name] = joint.name
         all_geoms[name] = _add_collisions(body, desc, merged, moving, joint is None)
+        if visuals:
+            for flink, fpos, frot in merged.frames:
+                shown.add(body, flink, desc.links[flink].visuals, fpos, frot)
         for flink, fpos, frot in merged.frames[1:]:
             body.add_site(name=flink, pos=fpos, quat=_quat(frot), size=[0.01, 0, 0], rgba=[0, 0, 0, 0])
             sites[flink] = name
@@ -199,6 +280,10 @@ def add_robot(spec: mujoco.MjSpec, desc: RobotDescription) -> MjRobotNames:
             build(body, j.child, j, jpos + jrot @ j.pos, jrot @ j.rot)
 
     build(spec.worldbody, desc.root_link, None, np.zeros(3), np.eye(3))
+    if shown.names and not shown.missing:  # the robot is drawn as it looks: its collision shapes hidden
+        for geom_names in all_geoms.values():
+            for g in geom_names:
+                spec.geom(g).group = ROBOT_COLLISION_GEOM_GROUP
     base = next(iter(all_geoms))
     imu = next((s for s in sites if "imu" in s), None)
     if imu is None:
@@ -234,4 +319,5 @@ def add_robot(spec: mujoco.MjSpec, desc: RobotDescription) -> MjRobotNames:
         imu_site=imu,
         foot_force_sensors=force_sensors,
         trunk_contact_sensor=trunk_sensor.name,
+        visual_geoms=tuple(shown.names),
     )
