@@ -72,6 +72,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--out", type=Path, help="output folder (default runs/SCENARIO)")
     r.add_argument("--video", action="store_true", help="write DIR/video.mp4 from a camera following the robot")
+    r.add_argument(
+        "--rerun",
+        type=Path,
+        metavar="FILE.rrd",
+        help="record the run for the Rerun viewer (trunk, feet, GRFs, CoM, support polygon, swings, reflexes, "
+        "height map on the sim_time timeline); open it with 'rerun FILE.rrd' (needs quadcrawl[rerun])",
+    )
     r.add_argument("--json", action="store_true", help="print the metrics JSON as the last line of stdout")
     r.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
 
@@ -140,14 +147,24 @@ def _cmd_run(args) -> int:
 
     scn = _load(args)
     out = args.out or Path("runs") / scn.name
+    if args.rerun is not None:
+        from quadcrawl.sim.rerun_log import require_rerun
+
+        if args.rerun.suffix != ".rrd":
+            raise QuadcrawlError(f"--rerun: {str(args.rerun)!r} must name an .rrd file")
+        require_rerun()  # before simulating: exit 2 when rerun-sdk is missing
     progress = None
     if not args.quiet and sys.stderr.isatty():
         progress = _Progress(scn.name)
-    res = run_scenario(scn, RunOptions(out_dir=out, video=args.video, progress=progress))
+    res = run_scenario(scn, RunOptions(out_dir=out, video=args.video, progress=progress, rerun_path=args.rerun))
     m = res.metrics
     if not args.quiet:
         print(_summary(m))
-        print(f"  wrote {out / 'metrics.json'}" + (f", {out / 'video.mp4'}" if args.video else ""))
+        print(
+            f"  wrote {out / 'metrics.json'}"
+            + (f", {out / 'video.mp4'}" if args.video else "")
+            + (f", {args.rerun}" if args.rerun is not None else "")
+        )
     if args.json:
         print(json.dumps(m))
     return 0 if m["success"] else 1

@@ -34,6 +34,7 @@ class RunOptions:
     video_size: tuple[int, int] = (640, 480)
     progress: Callable[[float], None] | None = None  # called with the fraction of the run done
     write_log: bool = True
+    rerun_path: Path | None = None  # a Rerun recording of the run (sim/rerun_log.py; needs rerun-sdk)
 
 
 @dataclass
@@ -63,6 +64,11 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
 
         video = VideoRecorder(*opts.video_size)
         observers.append(video)
+    if opts.rerun_path is not None:
+        from quadcrawl.sim.rerun_log import RerunRecorder
+
+        Path(opts.rerun_path).parent.mkdir(parents=True, exist_ok=True)
+        observers.append(RerunRecorder(opts.rerun_path))
     if opts.progress is not None:
         observers.append(Progress(opts.progress))
     ClosedLoop(world, ctrl, scenario_commands(scenario, ctrl)).run(scenario.duration_s, observers)
