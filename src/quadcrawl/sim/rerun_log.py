@@ -202,100 +202,59 @@ class RerunRecorder(Observer):
     ) -> None:
         """Log ``geoms`` under ``path``: meshes one by one, the primitives batched by type; in their body's
         frame (model.geom_pos/quat: static shapes, or bodies welded to the world), or with ``data`` at their
-        current world poses."""
-        rr, rec = self.rr, self.rec
-        batches: dict[int, list[int]] = {}
+        current world poses. Invisible geoms (alpha 0) are left out."""
+        rr = self.rr
+        by_type: dict[int, list[int]] = {}
         for g in geoms:
-            if model.geom_rgba[g, 3] <= 0:
-                continue
-            batches.setdefault(int(model.geom_type[g]), []).append(g)
-        for gtype, ids in batches.items():
-            pos = np.array([model.geom_pos[g] for g in ids])
-            quat = np.array([model.geom_quat[g] for g in ids])
+            if model.geom_rgba[g, 3] > 0:
+                by_type.setdefault(int(model.geom_type[g]), []).append(g)
+        for gtype, ids in by_type.items():
             if data is not None:
-                pos = np.array([data.geom_xpos[g] for g in ids])
+                pos = data.geom_xpos[ids].copy()
                 quat = np.array([_mat_to_wxyz(data.geom_xmat[g]) for g in ids])
-            size = np.array([model.geom_size[g] for g in ids])
-            colours = np.array([model.geom_rgba[g] for g in ids])
-            quats = [_rr_quat(rr, quat_wxyz_to_xyzw(q)) for q in quat]
+            else:
+                pos, quat = model.geom_pos[ids].copy(), model.geom_quat[ids].copy()
+            colours = model.geom_rgba[ids]
             if gtype == mujoco.mjtGeom.mjGEOM_MESH:
                 for g, p, q, c in zip(ids, pos, quat, colours, strict=True):
                     m = model.geom_dataid[g]
-                    v0, nv = model.mesh_vertadr[m], model.mesh_vertnum[m]
-                    f0, nf = model.mesh_faceadr[m], model.mesh_facenum[m]
-                    R = np.zeros(9)
-                    mujoco.mju_quat2Mat(R, q)
-                    verts = model.mesh_vert[v0 : v0 + nv] @ R.reshape(3, 3).T + p
-                    rec.log(
-                        f"{path}/{model.geom(g).name}",
-                        rr.Mesh3D(
-                            vertex_positions=verts, triangle_indices=model.mesh_face[f0 : f0 + nf], albedo_factor=c
-                        ),
-                        static=static,
-                    )
-            elif gtype == mujoco.mjtGeom.mjGEOM_BOX:
-                rec.log(
-                    f"{path}/boxes",
-                    rr.Boxes3D(half_sizes=size, centers=pos, quaternions=quats, colors=colours, fill_mode="solid"),
-                    static=static,
-                )
-            elif gtype == mujoco.mjtGeom.mjGEOM_PLANE:
-                # an infinite plane (size 0) is drawn over the scene's extent (or a finite one's own)
-                lo, hi = self._extent
-                centre, fill = 0.5 * (lo + hi), 0.5 * (hi - lo) + _GROUND_MARGIN_M
-                half = np.where(size[:, :2] > 0, size[:, :2], fill)
-                centres = np.where(size[:, :2] > 0, pos[:, :2], centre)
-                rec.log(
-                    f"{path}/planes",
-                    rr.Boxes3D(
-                        half_sizes=np.column_stack([half, np.zeros(len(ids))]),
-                        centers=np.column_stack([centres, pos[:, 2]]),
-                        quaternions=quats,
-                        colors=colours,
-                        fill_mode="solid",
-                    ),
-                    static=static,
-                )
-            elif gtype in (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_ELLIPSOID):
-                half = size if gtype == mujoco.mjtGeom.mjGEOM_ELLIPSOID else np.repeat(size[:, :1], 3, axis=1)
-                rec.log(
-                    f"{path}/spheres",
-                    rr.Ellipsoids3D(half_sizes=half, centers=pos, quaternions=quats, colors=colours, fill_mode="solid"),
-                    static=static,
-                )
-            elif gtype == mujoco.mjtGeom.mjGEOM_CYLINDER:
-                rec.log(
-                    f"{path}/cylinders",
-                    rr.Cylinders3D(
-                        lengths=2 * size[:, 1],
-                        radii=size[:, 0],
-                        centers=pos,
-                        quaternions=quats,
-                        colors=colours,
-                        fill_mode="solid",
-                    ),
-                    static=static,
-                )
-            elif gtype == mujoco.mjtGeom.mjGEOM_CAPSULE:
-                # Rerun's capsule starts at its translation and runs along its +z; MuJoCo's is centred
-                axes = []
-                for q in quat:
-                    R = np.zeros(9)
-                    mujoco.mju_quat2Mat(R, q)
-                    axes.append(R.reshape(3, 3)[:, 2])
-                start = pos - np.array(axes) * size[:, 1:2]
-                rec.log(
-                    f"{path}/capsules",
-                    rr.Capsules3D(
-                        lengths=2 * size[:, 1],
-                        radii=size[:, 0],
-                        translations=start,
-                        quaternions=quats,
-                        colors=colours,
-                        fill_mode="solid",
-                    ),
-                    static=static,
-                )
+                    v0, f0 = model.mesh_vertadr[m], model.mesh_faceadr[m]
+                    verts = model.mesh_vert[v0 : v0 + model.mesh_vertnum[m]] @ _wxyz_to_matrix(q).T + p
+                    faces = model.mesh_face[f0 : f0 + model.mesh_facenum[m]]
+                    mesh = rr.Mesh3D(vertex_positions=verts, triangle_indices=faces, albedo_factor=c)
+                    self.rec.log(f"{path}/{model.geom(g).name}", mesh, static=static)
+                continue
+            shape = self._primitives(gtype, pos, quat, model.geom_size[ids])
+            if shape is not None:
+                name, archetype, fields = shape
+                quats = [_rr_quat(rr, quat_wxyz_to_xyzw(q)) for q in quat]
+                batch = archetype(**fields, quaternions=quats, colors=colours, fill_mode="solid")
+                self.rec.log(f"{path}/{name}", batch, static=static)
+
+    def _primitives(self, gtype: int, pos: np.ndarray, quat: np.ndarray, size: np.ndarray) -> tuple | None:
+        """(entity name, Rerun archetype, its fields but rotation, colour and fill) of MuJoCo primitives of one
+        type at pos (n, 3), quat (n, 4) (w, x, y, z), size (n, 3); None for a type not drawn (height fields)."""
+        rr, G = self.rr, mujoco.mjtGeom
+        if gtype == G.mjGEOM_BOX:
+            return "boxes", rr.Boxes3D, {"half_sizes": size, "centers": pos}
+        if gtype == G.mjGEOM_PLANE:  # an infinite plane (size 0) is drawn over the scene's extent
+            lo, hi = self._extent
+            finite = size[:, :2] > 0
+            half = np.where(finite, size[:, :2], 0.5 * (hi - lo) + _GROUND_MARGIN_M)
+            centres = np.column_stack([np.where(finite, pos[:, :2], 0.5 * (lo + hi)), pos[:, 2]])
+            return "planes", rr.Boxes3D, {"half_sizes": np.column_stack([half, np.zeros(len(pos))]), "centers": centres}
+        if gtype in (G.mjGEOM_SPHERE, G.mjGEOM_ELLIPSOID):
+            half = size if gtype == G.mjGEOM_ELLIPSOID else np.repeat(size[:, :1], 3, axis=1)
+            return "spheres", rr.Ellipsoids3D, {"half_sizes": half, "centers": pos}
+        if gtype == G.mjGEOM_CYLINDER:
+            return "cylinders", rr.Cylinders3D, {"lengths": 2 * size[:, 1], "radii": size[:, 0], "centers": pos}
+        if (
+            gtype == G.mjGEOM_CAPSULE
+        ):  # Rerun's capsule starts at its translation and runs along +z; MuJoCo's is centred
+            axes = np.array([_wxyz_to_matrix(q)[:, 2] for q in quat])
+            start = pos - axes * size[:, 1:2]
+            return "capsules", rr.Capsules3D, {"lengths": 2 * size[:, 1], "radii": size[:, 0], "translations": start}
+        return None
 
     # -- every tick ---------------------------------------------------------------------------------------
     def on_tick(self, loop: ClosedLoop) -> None:
@@ -510,6 +469,12 @@ def _scene_extent(model: mujoco.MjModel, data: mujoco.MjData, start: np.ndarray)
             lo = np.minimum(lo, data.geom_xpos[g, :2] - r)
             hi = np.maximum(hi, data.geom_xpos[g, :2] + r)
     return lo, hi
+
+
+def _wxyz_to_matrix(q: np.ndarray) -> np.ndarray:
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(q, dtype=float))
+    return R.reshape(3, 3)
 
 
 def _mat_to_wxyz(xmat: np.ndarray) -> np.ndarray:
