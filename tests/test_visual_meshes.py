@@ -183,7 +183,7 @@ def test_unbuildable_visuals_keep_the_primitives_drawn(toy_package):
 
 def test_physics_bit_identical_with_visual_meshes(monkeypatch):
     """A short run with the visual meshes gives the same metrics and log, bit for bit, as one without."""
-    scn = apply_overrides(load_scenario("template"), duration_s=1.5)
+    scn = apply_overrides(load_scenario("template"), duration_s=1.2)  # the first swing starts at 0.9 s
     with_meshes = run_scenario(scn, RunOptions(write_log=False))
     monkeypatch.setattr("quadcrawl.sim.world.add_robot", functools.partial(add_robot, visuals=False))
     bare = run_scenario(scn, RunOptions(write_log=False))
