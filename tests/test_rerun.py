@@ -29,6 +29,8 @@ ENTITIES = (
     "/world/grf/planned",
     "/world/com/actual",
     "/world/com/target",
+    "/world/zmp",
+    "/world/external_force",
     "/world/support_polygon",
     "/world/height_map",
     "/events",
@@ -112,6 +114,17 @@ def test_grf_arrows_are_the_measured_and_planned_forces(recording):
     # settled on four feet (0.5 s, before the first lift-off) the vertical loads carry the robot's weight
     weight = 9.81 * 85.0  # [N] HyQ
     assert float(m[np.argmin(abs(t - 0.5)), :, 2].sum()) == pytest.approx(weight, rel=0.1)
+
+
+def test_zmp_lies_among_the_feet(recording):
+    """The ZMP (centre of pressure of the true GRFs) is a convex combination of the feet: inside their box."""
+    _, _, chunks = recording
+    zmp = {t: np.array(v, dtype=float) for t, v in _column(chunks["/world/zmp"], "Points3D:positions")}
+    feet = {t: np.array(v, dtype=float) for t, v in _column(chunks["/world/robot/feet"], "Points3D:positions")}
+    assert len(zmp) == len(feet)
+    for t, z in zmp.items():
+        if len(z):
+            assert np.all(z[0] >= feet[t].min(axis=0) - 1e-4) and np.all(z[0] <= feet[t].max(axis=0) + 1e-4), t
 
 
 def test_events_log_the_swings(recording):

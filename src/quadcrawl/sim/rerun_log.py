@@ -13,6 +13,8 @@ Entities (all positions in the world frame [m]; arrows at :data:`~quadcrawl.sim.
   contact set, white in the air); ``world/robot/feet_ref``: the planner's foot references;
 - ``world/grf/measured`` and ``world/grf/planned``: the true contact forces and the GRF QP's (arrows);
 - ``world/com/actual`` (the true CoM) and ``world/com/target`` (the planner's CoM reference);
+  ``world/zmp`` (the centre of pressure of the true GRFs) and ``world/external_force`` (the disturbance
+  observer's estimate at the CoM, where the controller has one), as the video draws them;
 - ``world/support_polygon``: the polygon of the planner's stance feet (a closed line strip);
 - ``world/swing/LEG``: the swinging leg's planned swing trajectory (a line strip from lift-off to the
   target, sampled from the planner's trajectory itself; cleared when the leg lands);
@@ -47,7 +49,7 @@ from quadcrawl.robot.description import LEGS
 from quadcrawl.robot.mjcf import ROBOT_VISUAL_GEOM_GROUP
 from quadcrawl.sim.bridge import quat_wxyz_to_xyzw
 from quadcrawl.sim.loop import ClosedLoop, Observer
-from quadcrawl.sim.render_forces import GRF_M_PER_N, MIN_FORCE_N
+from quadcrawl.sim.render_forces import EXTERNAL_M_PER_N, GRF_M_PER_N, MIN_FORCE_N, centre_of_pressure
 from quadcrawl.sim.render_perception import error_colours
 
 __all__ = ["DEFAULT_RATE_HZ", "TIMELINE", "RerunRecorder", "default_blueprint", "require_rerun", "save_screenshot"]
@@ -152,6 +154,8 @@ class RerunRecorder(Observer):
         self._swing_obj, self._swing_duration = None, None
         keys = ("t", "trunk_pos", "trunk_quat", "body_pos", "body_quat", "feet", "stance", "feet_ref", "com", "com_ref")
         self._rows: dict[str, list] = {k: [] for k in (*keys, "grf", "grf_ref")}
+        self._zmp: list[tuple] = []  # per sample: () or (ZMP (3,),)
+        self._external: list[tuple] = []  # per sample: () or ((CoM (3,), arrow (3,)),)
         model = world.model
         robot_root = model.body_rootid[world.trunk_body]
         moving = [b for b in range(1, model.nbody) if model.body_weldid[b] != 0]
@@ -194,6 +198,8 @@ class RerunRecorder(Observer):
         rec.log("world/robot/feet_ref", rr.Points3D.from_fields(radii=0.012, colors=[_SWING_RGB]), static=True)
         rec.log("world/com/actual", rr.Points3D.from_fields(radii=0.03, colors=[(0.9, 0.1, 0.1)]), static=True)
         rec.log("world/com/target", rr.Points3D.from_fields(radii=0.03, colors=[(0.1, 0.9, 0.9)]), static=True)
+        rec.log("world/zmp", rr.Points3D.from_fields(radii=0.03, colors=[(0.6, 0.1, 0.8)]), static=True)
+        rec.log("world/external_force", rr.Arrows3D.from_fields(radii=0.012, colors=[(0.9, 0.1, 0.1)]), static=True)
         for path, rgb in (("world/grf/measured", _MEASURED_RGB), ("world/grf/planned", _PLANNED_RGB)):
             rec.log(path, rr.Arrows3D.from_fields(radii=0.008, colors=[rgb]), static=True)
 
@@ -289,6 +295,11 @@ class RerunRecorder(Observer):
         rows["com_ref"].append(np.array(plan.trunk.com_pos))
         rows["grf"].append(world.foot_forces_in_world())
         rows["grf_ref"].append(np.array(ctrl.trunk_out.grf))
+        zmp = centre_of_pressure(rows["feet"][-1], rows["grf"][-1])
+        self._zmp.append(() if zmp is None else (zmp,))
+        w_ext = ctrl.state.external_wrench  # the disturbance observer's estimate (None: no observer)
+        shown = w_ext is not None and float(np.linalg.norm(w_ext[:3])) >= MIN_FORCE_N
+        self._external.append(((rows["com"][-1], np.asarray(w_ext[:3]) * EXTERNAL_M_PER_N),) if shown else ())
         self.samples += 1
 
     def _log_polygon(self, world, ctrl) -> None:
@@ -407,6 +418,18 @@ class RerunRecorder(Observer):
         send("world/robot/feet_ref", rr.Points3D.columns(positions=rows["feet_ref"].reshape(-1, 3)).partition(four))
         send("world/com/actual", rr.Points3D.columns(positions=rows["com"]))
         send("world/com/target", rr.Points3D.columns(positions=rows["com_ref"]))
+        zmp = [p for row in self._zmp for p in row]
+        send(
+            "world/zmp",
+            rr.Points3D.columns(positions=np.reshape(zmp, (-1, 3))).partition([len(r) for r in self._zmp]),
+        )
+        ext = [a for row in self._external for a in row]
+        send(
+            "world/external_force",
+            rr.Arrows3D.columns(
+                origins=np.reshape([a[0] for a in ext], (-1, 3)), vectors=np.reshape([a[1] for a in ext], (-1, 3))
+            ).partition([len(r) for r in self._external]),
+        )
         for path, key in (("world/grf/measured", "grf"), ("world/grf/planned", "grf_ref")):
             f = rows[key]
             shown = np.linalg.norm(f, axis=2, keepdims=True) >= MIN_FORCE_N  # small forces: no arrow
