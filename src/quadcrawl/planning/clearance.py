@@ -37,6 +37,9 @@ __all__ = [
 ]
 
 
+APEX_CANDIDATES = tuple(np.linspace(0.3, 0.7, 9))  # apex time ratios chi the clearance search tries (ours)
+
+
 def quintic_share(tau: float) -> float:
     """The share of the way s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 a rest-to-rest quintic has covered at
     the normalised time tau in [0, 1]."""
@@ -124,18 +127,29 @@ def optimise_clearance(
     if asperity <= min_asperity_m:
         return Clearance(asperity, 0, step_height_min_m, apex_ratio_default, True)
     k_max = i + 1
-    chi = apex_time_ratio(k_max / n)
+    chi_eq16 = apex_time_ratio(k_max / n)
     # Eq. (16)'s step height is the largest asperity; with the apex at its place the swing passes it by the
     # margin. Ours: where chi was clipped, or another asperity lies where the swing's profile is already lower
     # (a share g_k < 1 of the apex), the height is raised until the profile passes every asperity by the margin
     # scaled by g_k (the full margin under the apex, less towards the footholds, which the feet touch):
-    # height = max_k delta_k_perp / g_k + margin, which is eq. (16)'s max_k delta_k_perp + margin where the
-    # largest asperity binds. Samples where the profile is under a tenth of the apex are the footholds' own.
-    height = asperity + margin_m
-    for k in np.flatnonzero(filled > 0.0):
-        g = swing_profile_share(apex_time_ratio((k + 1) / n, chi_min=0.0), chi)
-        if g >= 0.1:
-            height = max(height, float(filled[k]) / g + margin_m)
+    # height(chi) = max_k delta_k_perp / g_k(chi) + margin, which is eq. (16)'s max_k delta_k_perp + margin where
+    # the largest asperity binds. Samples where the profile is under a tenth of the apex are the footholds' own.
+    # The apex goes where that height is least: eq. (16)'s place whenever the largest asperity binds (no other
+    # place can do better than it), elsewhere a place among APEX_CANDIDATES. A brick just past the apex of a
+    # descent asked 0.22 m (the cap) at eq. (16)'s place and 0.13 m with the apex moved over it (template-vision).
+    taus = np.array([apex_time_ratio((k + 1) / n, chi_min=0.0) for k in range(n)])
+    rising = filled > 0.0
+
+    def needed(chi: float) -> float:
+        g = np.array([swing_profile_share(tau, chi) for tau in taus[rising]])
+        ok = g >= 0.1
+        return asperity + margin_m if not ok.any() else max(asperity, float(np.max(filled[rising][ok] / g[ok]))) + margin_m
+
+    chi, height = chi_eq16, needed(chi_eq16)
+    for cand in APEX_CANDIDATES:
+        h = needed(cand)
+        if h < height - 1e-3:  # a millimetre's gain does not move the apex from eq. (16)'s place
+            chi, height = cand, h
     height = min(max(height, step_height_min_m), step_height_max_m)
     return Clearance(asperity, k_max, height, chi, True)
 

@@ -216,7 +216,9 @@ class CrawlPlanner:
         else:
             T_sw = self.sm.t_swing
             if used and self._map.use == "full":  # ours: a rise the foot can follow (the quintic peaks at 1.875 h / t)
-                T_sw = max(T_sw, 1.875 * step_height / (apex_ratio * self.p.vision.rise_speed_max_mps))
+                vp = self.p.vision
+                T_sw = max(T_sw, 1.875 * step_height / (apex_ratio * vp.rise_speed_max_mps))
+                T_sw = max(T_sw, 1.875 * math.hypot(target[0] - lo[0], target[1] - lo[1]) / vp.swing_speed_max_mps)
             # a vision swing frame is tilted to the step; the searching motion stays along the terrain normal n_t
             # (IV-A): along the tilted axis a foot that searches for a lower tread creeps towards the next riser
             normal = self.plane.normal if used and self._map.use == "full" else None

@@ -202,14 +202,27 @@ def resequence_leg(leg: int, feet_z: np.ndarray, next_target_z: float, tol_m: fl
     return other if abs(next_target_z - z[leg]) <= tol_m else None
 
 
+LEVEL_SLOPE_MAX = math.tan(math.radians(30.0))  # a plane steeper than this is no foothold's "level" (ours)
+
+
 def _flat_at(
     height_map: HeightQuery, xy: np.ndarray, direction: np.ndarray, half_width_m: float, spacing_m: float, flat_m: float
 ) -> float:
     """The map's height at ``xy`` (2,) if the terrain is known and level within ``flat_m`` [m] for
-    ``half_width_m`` [m] before and after it along ``direction`` (2,) (unit), else NaN."""
+    ``half_width_m`` [m] before and after it along ``direction`` (2,) (unit), else NaN.
+
+    Level means planar along the direction (ours): the heights' spread about their least-squares line, whose
+    slope is at most LEVEL_SLOPE_MAX. A tread is level as before; so is a ramp, on which a spread about the
+    horizontal (2 tan(10 deg) x 10 cm = 3.5 cm on a 10 deg ramp with 10 cm margins) found no level foothold at all
+    and left footholds next to bricks; an edge stays a jump the line cannot follow."""
     s = np.arange(-half_width_m, half_width_m + 1e-9, spacing_m)
     h = np.asarray(height_map.heights_at(xy[None, :] + s[:, None] * direction[None, :]), dtype=float)
-    if not np.all(np.isfinite(h)) or float(h.max() - h.min()) > flat_m:
+    if not np.all(np.isfinite(h)):
+        return math.nan
+    sc = s - s.mean()
+    slope = float(sc @ (h - h.mean()) / (sc @ sc)) if len(s) > 1 else 0.0
+    r = h - slope * sc
+    if abs(slope) > LEVEL_SLOPE_MAX or float(r.max() - r.min()) > flat_m:
         return math.nan
     return map_height(height_map, xy[0], xy[1])
 
