@@ -396,7 +396,7 @@ class CrawlPlanner:
         joint into its limit shows as a foot force of that size (61-160 N measured, a hind leg at its HFE limit
         on the 22 deg descent), a foot that hit a riser feels more (500-600 N, a front foot at a stair's riser
         with its knee at the limit)."""
-        if self._q_lower is None or _norm3(st.grf[leg]) >= 2.0 * self.p.step_reflex.threshold_n:
+        if self._q_lower is None or _norm3(st.grf[leg]) >= 4.0 * self.p.step_reflex.threshold_n:
             return False
         j = slice(3 * leg, 3 * leg + 3)
         margin = self.p.step_reflex.joint_limit_margin_rad
