@@ -4,6 +4,7 @@ synthetic stairs map (the world follows the references)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,6 +13,7 @@ import pytest
 from quadcrawl.config import ControllerParams
 from quadcrawl.interface import Command, MapView
 from quadcrawl.planning.clearance import (
+    APEX_CANDIDATES,
     apex_time_ratio,
     clearance_profile,
     optimise_clearance,
@@ -138,6 +140,62 @@ def test_eq16_with_the_edge_late_in_the_swing_raises_the_apex_until_the_edge_is_
     g = swing_profile_share(apex_time_ratio(7 / 8, chi_min=0.0), c.apex_ratio)
     assert c.apex_ratio == pytest.approx(0.7) and 0.5 < g < 1.0
     assert c.step_height_m == pytest.approx(perp[6] / g + 0.05)
+
+
+def test_eq16_moves_the_apex_where_a_plateau_near_the_foothold_asks_the_least_height() -> None:
+    """A 5 cm brick from x = 0.18 to 0.34 of a 0.4 m step (the foothold just past it): at eq. (16)'s place (the
+    brick's first sample) the swing's profile has sagged well under the apex over the brick's far end, and the
+    height needed there exceeds what an apex moved later needs. The apex goes where the height is least, worked
+    out here by the same rule (max_k delta_k / g_k + margin) over every candidate."""
+    brick = GridMap(lambda x, y: np.where((x >= 0.18 - 1e-9) & (x <= 0.34 + 1e-9), 0.05, 0.0), resolution=0.01)
+    foot, tg, n, margin = np.array([0.0, 0.0, 0.0]), np.array([0.4, 0.0, 0.0]), 20, 0.05
+    perp = clearance_profile(foot, tg, brick, n)
+    taus = [apex_time_ratio((k + 1) / n, chi_min=0.0) for k in range(n)]
+
+    def needed(chi):
+        gs = [(perp[k], swing_profile_share(taus[k], chi)) for k in range(n) if perp[k] > 0.0]
+        return max([perp.max()] + [d / g for d, g in gs if g >= 0.1]) + margin
+
+    k_max = int(np.argmax(perp)) + 1
+    at_eq16 = needed(apex_time_ratio(k_max / n))
+    c = optimise_clearance(foot, tg, brick, n, margin, 0.02, 0.5, 0.5)
+    assert c.k_max == k_max and c.asperity_m == pytest.approx(0.05)
+    best = min(needed(chi) for chi in APEX_CANDIDATES)
+    assert best - 1e-12 <= c.step_height_m <= best + 1e-3  # a gain under a millimetre does not move the apex
+    assert c.step_height_m < at_eq16 - 0.01 and needed(c.apex_ratio) == pytest.approx(c.step_height_m)
+
+
+def test_conservative_stepping_on_a_ramp_moves_a_foothold_off_a_brick_and_leaves_a_clean_one() -> None:
+    """A 10 deg ramp is level in the sense that matters (planar along the step): a clean foothold stays where it
+    is; one 2 cm behind a 6 cm brick lying on the ramp moves until 10 cm either side of it are planar. With the
+    spread taken about the horizontal, no place on the ramp was level and the foothold stayed by the brick."""
+    slope = math.tan(math.radians(10.0))
+    ramp = GridMap(lambda x, y: slope * x, resolution=0.01)
+    brick = GridMap(lambda x, y: slope * x + np.where((x >= 0.60) & (x <= 0.80), 0.06, 0.0), resolution=0.01)
+    foot, kw = np.array([0.2, 0.0, 0.02]), {"edge_margin_m": 0.10, "max_shift_m": 0.14, "flat_m": 0.025}
+    clean = np.array([0.58, 0.0, 0.58 * slope])
+    assert conservative_foothold(foot, clean, ramp, **kw)[1] == 0.0
+    moved, shift = conservative_foothold(foot, clean, brick, **kw)
+    assert shift < 0.0 and moved[0] <= 0.60 - 0.10 + 0.011
+    assert moved[2] == pytest.approx(brick.height(moved[0], moved[1]))
+    steep = GridMap(lambda x, y: math.tan(math.radians(40.0)) * x, resolution=0.01)  # planar, but no foothold
+    assert conservative_foothold(foot, clean, steep, **kw)[1] == 0.0
+
+
+def test_full_vision_swings_keep_their_forward_speed_under_the_limit() -> None:
+    """vision.swing_speed_max_mps stretches a full-vision swing so that its reference's horizontal speed peaks
+    below it (the XY quintic peaks at 1.875 d / T); with a limit far above the gait's, the same swings are faster."""
+
+    def peak_speeds(v_max):
+        params = ControllerParams()
+        params = dataclasses.replace(params, vision=dataclasses.replace(params.vision, swing_speed_max_mps=v_max))
+        _, swings = crawl_on(flat(0.0), "full", 6.0, params)
+        steps = [np.diff(np.array(path)[:, :2], axis=0) for _, path in swings if len(path) > 2]
+        return [float(np.max(np.hypot(d[:, 0], d[:, 1]))) / DT for d in steps]
+
+    slow, fast = peak_speeds(0.8), peak_speeds(100.0)
+    assert len(slow) >= 3 and max(slow) <= 0.8 * 1.02
+    assert max(fast) > 1.0
 
 
 def test_eq16_on_a_step_down_and_on_flat_ground() -> None:

@@ -280,10 +280,13 @@ class VisionParams(Schema, path="controller.vision"):
         2.0, unit="m/s", gt=0.0, doc="ours: a full-vision swing lasts long enough that its rise peaks below this"
     )
     # 2.2 m/s: the blind swing's forward speed peaks there on a 0.33 m step in 0.29 s; a longer or higher vision
-    # swing of the hind legs in the same time lagged 4-7 cm behind its reference on template-vision's descent
-    # (torque-limited), and the lag with the leg's own inertia read as a frontal impact (false step reflexes)
+    # swing of the hind legs in the same time lagged 4-7 cm behind its reference on template-vision's descent,
+    # free of any contact, and the lag with the leg's own inertia read as a frontal impact (false step reflexes)
     swing_speed_max_mps: float = param(
-        2.2, unit="m/s", gt=0.0, doc="ours: a full-vision swing lasts long enough that its forward speed peaks below this"
+        2.2,
+        unit="m/s",
+        gt=0.0,
+        doc="ours: a full-vision swing lasts long enough that its forward speed peaks below this",
     )
     # stair mode (VII-B)
     resequence_tol_m: float = param(

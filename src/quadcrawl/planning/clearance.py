@@ -143,7 +143,9 @@ def optimise_clearance(
     def needed(chi: float) -> float:
         g = np.array([swing_profile_share(tau, chi) for tau in taus[rising]])
         ok = g >= 0.1
-        return asperity + margin_m if not ok.any() else max(asperity, float(np.max(filled[rising][ok] / g[ok]))) + margin_m
+        if not ok.any():
+            return asperity + margin_m
+        return max(asperity, float(np.max(filled[rising][ok] / g[ok]))) + margin_m
 
     chi, height = chi_eq16, needed(chi_eq16)
     for cand in APEX_CANDIDATES:
