@@ -11,8 +11,8 @@ $(STAMP): pyproject.toml
 	$(VENV)/bin/python -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
-demo: $(STAMP)  ## HyQ crosses the template course of Fig. 2 blind, with a video: runs/demo/video.mp4
-	$(VENV)/bin/quadcrawl run template --video --out runs/demo
+demo: $(STAMP)  ## HyQ crosses the template course of Fig. 2 blind, with a video at 2x speed: runs/demo/video.mp4
+	$(VENV)/bin/quadcrawl run template --video --video-speed 2 --out runs/demo
 
 test: $(STAMP)  ## the CI suite: everything but the long simulations marked slow
 	$(VENV)/bin/python -m pytest -m "not slow" -q -n auto

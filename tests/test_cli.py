@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from quadcrawl.cli import main
@@ -221,6 +222,30 @@ def test_run_video_writes_mp4(tmp_path) -> None:
     video = out_dir / "video.mp4"
     assert video.is_file() and video.stat().st_size > 1000
     assert video.read_bytes()[4:8] == b"ftyp"  # an MP4 container
+
+
+@pytest.mark.parametrize("speed", ["0", "-2", "nan", "inf"])
+def test_run_refuses_a_video_speed_that_is_not_a_positive_number(speed, capsys) -> None:
+    code, _out, err = run_cli(["run", "stand", "--duration", "0.1", "--video", "--video-speed", speed], capsys)
+    assert code == 2 and "--video-speed" in err and "Traceback" not in err
+
+
+def test_video_speed_renders_a_frame_every_speed_over_fps_simulated_seconds() -> None:
+    """At 30 fps, 6 s simulated: 180 frames in real time, 60 at 3x (the MP4 then plays 3x faster)."""
+    from types import SimpleNamespace
+
+    from quadcrawl.sim.render import VideoRecorder
+
+    def frames(speed: float) -> int:
+        rec = VideoRecorder(8, 8, fps=30, speed=speed)
+        rec._renderer = SimpleNamespace(render=lambda loop: np.zeros((8, 8, 3), np.uint8))
+        world = SimpleNamespace(time=0.0)
+        for k in range(6000):  # 1 kHz ticks
+            world.time = k * 1e-3
+            rec.on_tick(SimpleNamespace(world=world))
+        return len(rec.frames)
+
+    assert frames(1.0) == 180 and frames(3.0) == 60
 
 
 @pytest.mark.parametrize(

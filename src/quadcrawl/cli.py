@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import os
 import sys
 import time
@@ -76,6 +77,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--out", type=Path, help="output folder (default runs/SCENARIO)")
     r.add_argument("--video", action="store_true", help="write DIR/video.mp4 from a camera following the robot")
+    r.add_argument(
+        "--video-speed",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="the video plays X times faster than real time (rendering takes 1/X of the time; default 1)",
+    )
     r.add_argument(
         "--rerun",
         type=Path,
@@ -189,10 +197,15 @@ def _cmd_run(args) -> int:
         if args.rerun.suffix != ".rrd":
             raise QuadcrawlError(f"--rerun: {str(args.rerun)!r} must name an .rrd file")
         require_rerun()  # before simulating: exit 2 when rerun-sdk is missing
+    if not (math.isfinite(args.video_speed) and args.video_speed > 0.0):
+        raise QuadcrawlError(f"--video-speed: must be a number > 0, got {args.video_speed!r}")
     progress = None
     if not args.quiet and sys.stderr.isatty():
         progress = _Progress(scn.name)
-    res = run_scenario(scn, RunOptions(out_dir=out, video=args.video, progress=progress, rerun_path=args.rerun))
+    opts = RunOptions(
+        out_dir=out, video=args.video, video_speed=args.video_speed, progress=progress, rerun_path=args.rerun
+    )
+    res = run_scenario(scn, opts)
     m = res.metrics
     if not args.quiet:
         print(_summary(m))

@@ -67,12 +67,17 @@ def write_video(path: Path, frames: list[np.ndarray], fps: int) -> None:
 
 
 class VideoRecorder(Observer):
-    """Renders a frame (H, W, 3) of the follow camera every 1 / ``fps`` simulated seconds into ``frames``;
-    :meth:`write` makes the MP4. The GL context is created at the run's start and freed at its end."""
+    """Renders a frame (H, W, 3) of the follow camera every ``speed`` / ``fps`` simulated seconds into
+    ``frames``; :meth:`write` makes the MP4 at ``fps``, so it plays ``speed`` times faster than real time (and
+    rendering, most of a video run's cost, takes 1 / ``speed`` of the time). The GL context is created at the
+    run's start and freed at its end."""
 
-    def __init__(self, width: int = 640, height: int = 480, fps: int = VIDEO_FPS) -> None:
+    def __init__(self, width: int = 640, height: int = 480, fps: int = VIDEO_FPS, speed: float = 1.0) -> None:
+        if not speed > 0.0:
+            raise ValueError(f"video speed must be > 0, got {speed!r}")
         self.size = (width, height)
         self.fps = fps
+        self.speed = float(speed)
         self.frames: list[np.ndarray] = []
         self._renderer: FollowRenderer | None = None
         self._next_t = 0.0
@@ -85,7 +90,7 @@ class VideoRecorder(Observer):
     def on_tick(self, loop: ClosedLoop) -> None:
         if loop.world.time >= self._next_t:
             self.frames.append(self._renderer.render(loop))
-            self._next_t += 1.0 / self.fps
+            self._next_t += self.speed / self.fps
         return None
 
     def on_end(self, loop: ClosedLoop) -> None:

@@ -39,6 +39,7 @@ class RunOptions:
     out_dir: Path | None = None
     video: bool = False
     video_size: tuple[int, int] = (640, 480)
+    video_speed: float = 1.0  # the video plays this many times faster than real time
     progress: Callable[[float], None] | None = None  # called with the fraction of the run done
     write_log: bool = True
     rerun_path: Path | None = None  # a Rerun recording of the run (sim/rerun_log.py; needs rerun-sdk)
@@ -122,7 +123,7 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
     if opts.video:
         from quadcrawl.sim.render import VideoRecorder
 
-        video = VideoRecorder(*opts.video_size)
+        video = VideoRecorder(*opts.video_size, speed=opts.video_speed)
         observers.append(video)
     if opts.rerun_path is not None:
         from quadcrawl.sim.rerun_log import RerunRecorder
