@@ -104,20 +104,27 @@ def test_an_obstacle_that_never_gives_way_gets_at_most_max_per_swing_reflexes() 
 
 def test_no_step_reflex_while_the_swing_leg_is_at_a_joint_limit() -> None:
     """A foot held back by its own leg's range (the synthetic encoders read 0 rad: put a limit there) is not an
-    obstacle when the force it feels is what the impedance pushing into a limit gives (100 N: no reflex); a
-    foot that feels a riser's push (500 N) gets its reflexes, joint limit or not."""
+    obstacle when the force it feels is what the impedance pushing into a limit gives (100 N, and 160 N, the
+    most measured, above the 120 N that the rule once allowed: no reflex); a foot that feels a riser's push
+    (500 N) gets its reflexes, joint limit or not."""
     params = ControllerParams()
     free = (np.full(12, -1.0), np.full(12, 1.0))
     at_limit = (np.full(12, -1.0), np.full(12, 0.02))  # q = 0 is 0.02 rad from an upper limit (margin 0.05)
     counts = {}
-    for name, joint_limits, force in (("free", free, 100.0), ("limit", at_limit, 100.0), ("riser", at_limit, 500.0)):
+    cases = (
+        ("free", free, 100.0),
+        ("limit", at_limit, 100.0),
+        ("limit 160", at_limit, 160.0),
+        ("riser", at_limit, 500.0),
+    )
+    for name, joint_limits, force in cases:
         crawl = SyntheticCrawl(params)
         crawl.planner = CrawlPlanner(params, HIPS, joint_limits=joint_limits)
         crawl.planner.reset(COM0, 0.0, crawl.feet)
         crawl.impact_force_n = force
         crawl.run(8.0, Command(0.1), impact=_in_swing_up)
         counts[name] = crawl.planner.reflexes["step"]
-    assert counts["free"] >= 3 and counts["limit"] == 0 and counts["riser"] >= 3, counts
+    assert counts["free"] >= 3 and counts["limit"] == counts["limit 160"] == 0 and counts["riser"] >= 3, counts
 
 
 def test_a_missed_reflex_is_done_at_the_legs_next_swing() -> None:
