@@ -300,9 +300,10 @@ def test_a_sweep_on_ray_local_gives_the_rows_of_the_process_pool(tmp_path: Path)
 @pytest.mark.slow
 def test_a_killed_sweep_resumes_where_it_stopped(tmp_path: Path) -> None:
     """The CLI in a subprocess, interrupted (SIGINT) after its first finished run; run again, it runs only the
-    rest, and the table has every run once."""
+    rest, and the table has every run once. Eight runs of 4 s simulated leave the test seconds to send the signal
+    after the first run (with four runs of 2 s, a loaded host let the sweep finish before the signal came)."""
     spec = tmp_path / "s.toml"
-    spec.write_text('scenario = "flat"\nseeds = { first = 0, count = 4 }\n[set]\nduration_s = 2.0\n')
+    spec.write_text('scenario = "flat"\nseeds = { first = 0, count = 8 }\n[set]\nduration_s = 4.0\n')
     out = tmp_path / "out"
     cmd = [sys.executable, "-c", "import sys; from quadcrawl.cli import main; sys.exit(main())"]
     args = ["sweep", str(spec), "--workers", "1", "--out", str(out), "--quiet"]
@@ -315,9 +316,9 @@ def test_a_killed_sweep_resumes_where_it_stopped(tmp_path: Path) -> None:
     os.killpg(proc.pid, signal.SIGINT)
     assert proc.wait(timeout=60) == 130
     done = len(read_log(log))
-    assert 1 <= done < 4
+    assert 1 <= done < 8
     res = run_sweep(spec, out, workers=1, progress=False)
-    assert res.executed == 4 - done and len(res.rows) == 4 and res.crashed == 0
+    assert res.executed == 8 - done and len(res.rows) == 8 and res.crashed == 0
 
 
 def test_the_readmes_sweep_example_is_sweeps_quick() -> None:
