@@ -49,7 +49,7 @@ def test_defaults_are_unchanged() -> None:
     assert (p.foothold_step_fraction, p.shin_contacts, p.shin_f_max_n) == (0.55, True, 400.0)
     assert p.terrain == TerrainParams("smart", 0.002, 2e8, 2)
     assert p.terrain.smart == SmartTerrainParams(threshold=0.002, gain=2e8, p=2)
-    assert p.touchdown == TouchdownParams(after_fraction=0.5, max_speed_mps=0.3, ticks=2, search_speed_mps=0.15)
+    assert p.touchdown == TouchdownParams(after_fraction=0.65, max_speed_mps=0.3, ticks=2, search_speed_mps=0.15)
     assert p.step_reflex == StepReflexParams(True, 60.0, 60.0, 0.03, 0.12, 0.6, 0.04, 0.08)  # T_rfx floor: stairs
     assert p.height_reflex == HeightReflexParams(True, 0.06, 0.12)
     assert p.slip == SlipParams(True, 0.25, 5, 0.02, 0.6, 0.8, False, 60.0, 0.0, False, 0.06)
@@ -184,7 +184,7 @@ def test_nested_tables_from_toml() -> None:
     assert p.step_reflex == StepReflexParams(threshold_n=80.0)
     assert p.slip.speed_mps == 0.3 and p.slip.ticks == 4 and p.slip.enabled
     assert p.terrain.estimator == "vertical" and p.terrain.smart.gain == 1e7
-    assert p.touchdown.ticks == 3 and p.touchdown.after_fraction == 0.5
+    assert p.touchdown.ticks == 3 and p.touchdown.after_fraction == 0.65
     assert p.stepping is HYQ_STEPPING  # a group not given keeps its default
 
 

@@ -127,6 +127,26 @@ def test_no_step_reflex_while_the_swing_leg_is_at_a_joint_limit() -> None:
     assert counts["free"] >= 3 and counts["limit"] == counts["limit 160"] == 0 and counts["riser"] >= 3, counts
 
 
+def test_no_haptic_touchdown_at_the_apex_of_a_slow_swing() -> None:
+    """Turning on the spot at 0.01 rad/s the feet hardly move sideways, so a foot is slow at its apex, where the
+    synthetic world (as a leg decelerating there does in the torque-based estimate) shows a force on it: with
+    haptic touchdown accepted from half the swing (the apex) the swing ended 13 cm up. Every touchdown must
+    find the foot down (ANYmal fell on such a one turning in place)."""
+    crawl = SyntheticCrawl(ControllerParams())
+    pl = crawl.planner
+    heights: list[float] = []
+    touchdown = pl._touchdown
+
+    def recorded(st, leg):
+        heights.append(float(st.feet_pos[leg][2] - FEET0[leg][2]))
+        return touchdown(st, leg)
+
+    pl._touchdown = recorded
+    crawl.run(12.0, Command(0.0, 0.0, 0.01))
+    assert len(heights) >= 4
+    assert max(heights) < 0.02, heights
+
+
 def test_a_missed_reflex_is_done_at_the_legs_next_swing() -> None:
     """An impact in swing-down (the foot runs into a riser just before touchdown) is not answered at once; the
     leg's next swing starts with the reflex: straight up by r_z from the lift-off foot (V-C)."""
