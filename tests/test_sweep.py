@@ -308,7 +308,9 @@ def test_a_killed_sweep_resumes_where_it_stopped(tmp_path: Path) -> None:
     cmd = [sys.executable, "-c", "import sys; from quadcrawl.cli import main; sys.exit(main())"]
     args = ["sweep", str(spec), "--workers", "1", "--out", str(out), "--quiet"]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    proc = subprocess.Popen([*cmd, *args], env=env, start_new_session=True)
+    # pytest-xdist's workers ignore SIGINT, and an ignored signal stays ignored in a child: give it back its default
+    restore = lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)  # noqa: E731
+    proc = subprocess.Popen([*cmd, *args], env=env, start_new_session=True, preexec_fn=restore)
     log = out / "runs.jsonl"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (log.is_file() and log.read_text().count("\n") >= 1):
