@@ -176,7 +176,7 @@ class TouchdownParams(Schema, path="controller.touchdown"):
     # 0.65, not 0.5 (the apex): a leg that decelerates at its apex reads as a force on the foot in the torque-based
     # estimate, and turning in place (the foot slow there) ANYmal's RF "touched down" 0.17 m above the ground and
     # the robot fell (turn --robot anymal_c); HyQ's template, stairs-blind, step, stairs, ramp and stones gave the
-    # same metrics at 0.65 as at 0.5 (no touchdown of theirs falls in between)
+    # same time to goal, touchdowns, reflexes and torque ratio at 0.65 as at 0.5
     after_fraction: float = param(0.65, ge=0.0, lt=1.0, doc="haptic touchdown accepted after this share of the swing")
     max_speed_mps: float = param(0.3, unit="m/s", gt=0.0, doc="a foot faster than this is not touching down")
     ticks: int = param(2, ge=1, doc="trunk ticks the contact must last to count as a touchdown (debounce)")
