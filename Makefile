@@ -5,10 +5,15 @@ STAMP := $(VENV)/.installed-stamp
 
 .PHONY: demo test test-all lint bench clean
 
+# uv (Astral's installer, from PyPI) resolves and installs the ~80 wheels in about 10 s where pip takes
+# about 75 s; where uv cannot be installed, pip does the same job.
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/python -m pip install --quiet --upgrade pip
-	$(VENV)/bin/python -m pip install --quiet -e ".[test]"
+	if $(VENV)/bin/python -m pip install --quiet uv; then \
+	  $(VENV)/bin/python -m uv pip install --quiet --python $(VENV)/bin/python -e ".[test]"; \
+	else \
+	  $(VENV)/bin/python -m pip install --quiet -e ".[test]"; \
+	fi
 	touch $(STAMP)
 
 demo: $(STAMP)  ## HyQ crosses the template course of Fig. 2 blind, with a video at 2x speed: runs/demo/video.mp4
