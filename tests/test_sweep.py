@@ -187,6 +187,13 @@ def test_the_template_variants_sweep_is_the_benchmarks_generator() -> None:
     assert len(quick) == 8 and all(r.scenario["duration_s"] <= 15.0 for r in quick)
 
 
+@pytest.mark.parametrize("path", sorted((ROOT / "sweeps").glob("*.toml")), ids=lambda p: p.name)
+def test_every_shipped_sweep_file_validates(path) -> None:
+    """The sweep files in sweeps/ load and expand (every run's scenario validated) as `quadcrawl sweep` would."""
+    runs = expand(load_spec(path))
+    assert runs and len({r.key for r in runs}) == len(runs)
+
+
 # --- the summary's statistics --------------------------------------------------------------------------------
 
 
