@@ -208,6 +208,8 @@ class Controller:
             shin = {
                 "shin_rel_com": st.shin_points[shin_legs] - st.com,
                 "shin_normals": np.where(np.isnan(normals), plan.normals[shin_legs], normals),
+                "shin_legs": shin_legs,
+                "shin_jacobians": st.shin_J[shin_legs],
             }
         out = self.trunk.distribute(
             wrench,

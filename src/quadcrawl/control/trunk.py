@@ -100,6 +100,8 @@ class TrunkController:
         shin_normals: np.ndarray | None = None,
         J_world: np.ndarray | None = None,
         gravity_joints: np.ndarray | None = None,
+        shin_legs: np.ndarray | None = None,
+        shin_jacobians: np.ndarray | None = None,
     ) -> tuple[np.ndarray, str] | tuple[np.ndarray, str, np.ndarray]:
         """GRFs (4, 3) [N] for the legs flagged in ``stance`` (4,) bool; ``load_scale`` (4,) in [0, 1] scales
         each leg's largest normal force (load/unload ramps); normals (4, 3) unit terrain normals per foot.
@@ -109,7 +111,10 @@ class TrunkController:
         leg's ``|g_j - J^T f|`` within :attr:`feedforward_limits`.
 
         Section V-D: extra contact points on the shins (``shin_rel_com`` (k, 3) [m], ``shin_normals`` (k, 3))
-        join the contact set and share the wrench; then the return value also holds their forces (k, 3).
+        join the contact set and share the wrench; then the return value also holds their forces (k, 3). With
+        their legs ``shin_legs`` (k,) and Jacobians ``shin_jacobians`` (k, 3, 3) [d p_shin_W / d q_leg], a
+        shin's force counts in its leg's torque rows (the feed-forward adds ``-J_shin^T f_shin``), so the
+        whole feed-forward stays within the limits.
         """
         k_shin = 0 if shin_rel_com is None else len(shin_rel_com)
         idx, all_feet, mu_v, f_min, f_max = self._contact_bounds(stance, load_scale, mu, k_shin)
@@ -134,6 +139,16 @@ class TrunkController:
                     "gravity_torques": g[idx],
                     "torque_max": self.feedforward_limits[idx],
                 }
+            if shin_jacobians is not None and k_shin:
+                # a shin on a leg in the contact set acts on that leg's joints: its force joins the leg's rows
+                row_of = {leg: j for j, leg in enumerate(idx.tolist())}
+                legs_of_shins = np.asarray(shin_legs).tolist()
+                pairs = [(row_of[leg], n_feet + s) for s, leg in enumerate(legs_of_shins) if leg in row_of]
+                if pairs:
+                    sel = [s - n_feet for _, s in pairs]
+                    torque["coupled_legs"] = [r for r, _ in pairs]
+                    torque["coupled_contacts"] = [c for _, c in pairs]
+                    torque["coupled_jacobians"] = np.asarray(shin_jacobians, dtype=float)[sel]
         sol = self.qp.solve(wrench_des, points, nrm, mu_v, f_min, f_max, self.weights, self.params.qp_alpha, **torque)
         self.relaxed_torque_rows = sol.relaxed_torque_rows
         if all_feet:

@@ -13,6 +13,7 @@ import logging
 import math
 import operator
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from quadcrawl.control.grf_qp.backends import solve_function
 from quadcrawl.control.grf_qp.problem import INSCRIBED_FACE, TORQUE_ROWS_PER_LEG, contact_frames, wrench_matrix
-from quadcrawl.control.grf_qp.workspace import Workspace
+from quadcrawl.control.grf_qp.workspace import Coupling, Workspace
 from quadcrawl.errors import ConfigError
 
 __all__ = ["GrfQp", "GrfSolution"]
@@ -121,6 +122,9 @@ class GrfQp:
         jacobians: ArrayLike | None = None,
         gravity_torques: ArrayLike | None = None,
         torque_max: ArrayLike | None = None,
+        coupled_jacobians: ArrayLike | None = None,
+        coupled_contacts: Sequence[int] = (),
+        coupled_legs: Sequence[int] = (),
     ) -> GrfSolution:
         """Ground reaction forces that best realise ``wrench_des`` within the friction cones.
 
@@ -142,6 +146,11 @@ class GrfQp:
             torque_max: (k_t, 3), (3,) or scalar limits [N m], >= 0, of the legs' feed-forward torques:
                 ``|g_i - J_i^T f_i| <= torque_max_i`` (relaxed where the smallest support force breaks them,
                 see :mod:`~quadcrawl.control.grf_qp.problem`); needed with ``jacobians``.
+            coupled_jacobians: (k_c, 3, 3) ``J_c = d p_c / d q_leg`` of contacts that act on the joints of a
+                leg with torque rows (a stance leg's shin touching an edge, Section V-D), world frame [m/rad]:
+                contact ``coupled_contacts[j]`` (an index >= k_t, whose f_min must be <= 0) on the leg of
+                contact ``coupled_legs[j]`` (< k_t). That leg's rows then bound its whole feed-forward,
+                ``|g_i - J_i^T f_i - J_c^T f_c| <= torque_max_i``.
 
         Returns:
             The solution. On an infeasible QP (e.g. ``f_min > f_max``), non-finite input or solver failure
@@ -177,6 +186,9 @@ class GrfQp:
             self._checked_weights = s_bytes
 
         torque = None if jacobians is None else self._torque_inputs(jacobians, gravity_torques, torque_max, k)
+        coupled = None
+        if coupled_jacobians is not None:
+            coupled = self._coupling(coupled_jacobians, coupled_contacts, coupled_legs, torque, fmin_v, k)
 
         if k == 0:
             self._last_forces = None
@@ -199,7 +211,7 @@ class GrfQp:
         relaxed = 0
         if min(fmax_v) > 0.0:  # no NaN here (caught above)
             x, wrench, status, iters, relaxed = self._solve_active(
-                w_d, r, nrm, mu_v, fmin_v, fmax_v, s, s_bytes, alpha, torque
+                w_d, r, nrm, mu_v, fmin_v, fmax_v, s, s_bytes, alpha, torque, coupled
             )
         else:
             act = [i for i, hi in enumerate(fmax_v) if hi > 0.0]
@@ -216,6 +228,7 @@ class GrfQp:
                     s_bytes,
                     alpha,
                     None if torque is None else tuple(v[act_t] for v in torque),
+                    _coupling_among(coupled, act),
                 )
                 x = np.zeros((k, 3))
                 if x_act is not None:
@@ -252,6 +265,7 @@ class GrfQp:
         s_bytes: bytes,
         alpha: float,
         torque: _TorqueInputs | None = None,
+        coupled: Coupling | None = None,
     ) -> tuple[NDArray[np.float64] | None, NDArray[np.float64], str, int, int]:
         """Build and solve the QP of loaded contacts: forces f (3k,) (None on failure), A f (6,), status,
         iterations and the relaxed torque rows."""
@@ -262,7 +276,7 @@ class GrfQp:
             ws = self._workspaces[(k, k_t)] = Workspace(k, k_t)
         # NaN/inf in a normal, mu, r, S, alpha, W_d or the torque rows (NaN bounds were caught before; -inf
         # f_min is harmless)
-        if not ws.fill(w_d, r, nrm, mu, f_min, f_max, s, s_bytes, alpha, torque):
+        if not ws.fill(w_d, r, nrm, mu, f_min, f_max, s, s_bytes, alpha, torque, coupled):
             return None, np.zeros(6), "invalid_input", 0, 0
         x, _, status, iters = self._solve_qp(ws)
         relaxed = 0
@@ -308,6 +322,33 @@ class GrfQp:
             self._checked_torque_max = t_bytes
         return J, g, t
 
+    @staticmethod
+    def _coupling(
+        jacobians: ArrayLike,
+        contacts: Sequence[int],
+        legs: Sequence[int],
+        torque: _TorqueInputs | None,
+        f_min: PerContact,
+        k: int,
+    ) -> Coupling | None:
+        """The coupled contacts' inputs checked (indices in range, f_min <= 0), or None when there are none."""
+        J = np.asarray(jacobians, dtype=float)
+        contacts, legs = [int(c) for c in contacts], [int(i) for i in legs]
+        if J.ndim != 3 or J.shape[1:] != (3, 3) or not (J.shape[0] == len(contacts) == len(legs)):
+            raise ValueError(
+                f"coupled_jacobians must have shape (k_c, 3, 3) with k_c = len(coupled_contacts) = "
+                f"len(coupled_legs), got {J.shape}, {len(contacts)}, {len(legs)}"
+            )
+        if not contacts:
+            return None
+        k_t = 0 if torque is None else torque[0].shape[0]
+        for c, i in zip(contacts, legs, strict=True):
+            if not (k_t <= c < k and 0 <= i < k_t):
+                raise ValueError(f"coupled contact {c} on leg {i}: needs k_t <= contact < k and leg < k_t ({k_t}, {k})")
+            if f_min[c] > 0.0:  # relax_torque_rows takes the coupled forces' smallest value as zero
+                raise ValueError(f"coupled contact {c} must be able to carry nothing (f_min <= 0), got {f_min[c]}")
+        return legs, contacts, J
+
     def _fallback(
         self,
         w_d: NDArray[np.float64],
@@ -345,6 +386,18 @@ class GrfQp:
         if now - self._last_warn.get(kind, -np.inf) >= _WARN_PERIOD:
             self._last_warn[kind] = now
             _LOG.warning(message)
+
+
+def _coupling_among(coupled: Coupling | None, act: list[int]) -> Coupling | None:
+    """``coupled`` for the QP of the active contacts ``act`` (indices into the full list): its pairs whose leg
+    and contact are both active, renumbered (the legs with torque rows are the first of ``act``)."""
+    if coupled is None:
+        return None
+    pos = {c: j for j, c in enumerate(act)}
+    keep = [j for j, (i, c) in enumerate(zip(coupled[0], coupled[1], strict=True)) if i in pos and c in pos]
+    if not keep:
+        return None
+    return [pos[coupled[0][j]] for j in keep], [pos[coupled[1][j]] for j in keep], coupled[2][keep]
 
 
 def _per_contact(value: ArrayLike, k: int, name: str) -> PerContact:

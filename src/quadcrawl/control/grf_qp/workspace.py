@@ -34,7 +34,11 @@ from quadcrawl.control.grf_qp.problem import (
     torque_blocks,
 )
 
-__all__ = ["Workspace"]
+__all__ = ["Coupling", "Workspace"]
+
+Coupling = tuple[list[int], list[int], NDArray[np.float64]]
+"""``(legs, contacts, J_c (k_c, 3, 3))``: contact ``contacts[j]`` acts on the joints of the leg with torque rows
+``legs[j]`` through ``J_c[j] = d p_c / d q_leg`` (world frame) [m/rad]."""
 
 
 class Workspace:
@@ -83,6 +87,7 @@ class Workspace:
         "f0",
         "f0_stale",
         "jacobians",
+        "coupled_blocks",
         "backend_state",
     )
 
@@ -127,6 +132,7 @@ class Workspace:
         self.f0 = np.zeros((k_t, 3))  # the legs' smallest support forces max(f_min, 0) n [N]
         self.f0_stale = True  # f0 follows the normals (key) and f_min (b_key)
         self.jacobians: NDArray[np.float64] | None = None  # J of the last fill, for relax_torque_rows
+        self.coupled_blocks: list[tuple[int, int]] = []  # (leg, contact) blocks of C the last fill coupled
         self.backend_state: Any = None
 
     def fill(
@@ -141,6 +147,7 @@ class Workspace:
         s_bytes: bytes,
         alpha: float,
         torque: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None = None,
+        coupled: Coupling | None = None,
     ) -> bool:
         """Write the QP for these inputs into H, a, C and b; C, b and the S and alpha blocks only where their
         inputs changed since the last call, the torque rows every call.
@@ -155,6 +162,9 @@ class Workspace:
             alpha: regularisation weight, > 0.
             torque: with k_t > 0, ``(J (k_t, 3, 3) [m/rad], g (k_t, 3) [N m], tau_max (k_t, 3) [N m])`` of
                 the first k_t contacts' legs: the rows ``|g_i - J_i^T f_i| <= tau_max_i``.
+            coupled: ``(legs, contacts, J_c (k_c, 3, 3))``: contact ``contacts[j]`` (>= k_t, e.g. a shin) acts
+                on leg ``legs[j]``'s joints (< k_t) through J_c[j], so that leg's rows become
+                ``|g_i - J_i^T f_i - J_c^T f_c| <= tau_max_i`` (see :meth:`fill_coupled`).
 
         Returns:
             False when the problem is not finite: a zero or non-finite normal, a non-finite mu, or NaN or inf
@@ -201,7 +211,33 @@ class Workspace:
             if not fill_torque_rows(self.t_blocks, self.b_legs, *torque):  # NaN or inf in J, g or tau_max
                 return False
             self.jacobians = torque[0]
+        if (coupled is not None or self.coupled_blocks) and not self.fill_coupled(coupled):
+            return False
         return math.isfinite(self.Ha.dot(self.Ha_ones))  # NaN or inf in any entry of H or a
+
+    def fill_coupled(self, coupled: Coupling | None) -> bool:
+        """Write the off-diagonal torque blocks of contacts that act on another contact's leg (a stance leg's
+        shin, Section V-D): ``+J_c^T`` and ``-J_c^T`` in leg i's torque rows over the contact's columns, so that
+        its force counts in that leg's feed-forward ``g_i - J_i^T f_i - J_c^T f_c``. The blocks of the last
+        call are zeroed first (the workspace is shared by ticks with other couplings). False when a J_c is
+        not finite."""
+        base = ROWS_PER_CONTACT * (self.n // 3)
+        C = self.C
+        for leg, c in self.coupled_blocks:
+            r0 = base + TORQUE_ROWS_PER_LEG * leg
+            C[r0 : r0 + TORQUE_ROWS_PER_LEG, 3 * c : 3 * c + 3] = 0.0
+        self.coupled_blocks = []
+        if coupled is None:
+            return True
+        legs, contacts, J_c = coupled
+        if not math.isfinite(J_c.reshape(-1).dot(J_c.reshape(-1))):
+            return False
+        for leg, c, J in zip(legs, contacts, J_c, strict=True):
+            r0 = base + TORQUE_ROWS_PER_LEG * leg
+            C[r0 : r0 + 3, 3 * c : 3 * c + 3] = J.T  # J^T f >= g - tau_max: the coupled force adds J_c^T f_c
+            C[r0 + 3 : r0 + 6, 3 * c : 3 * c + 3] = -J.T
+            self.coupled_blocks.append((leg, c))
+        return True
 
     def relax_torque_rows(self) -> int:
         """Relax the torque rows that each leg's smallest support force ``max(f_min, 0) n`` breaks (after a
