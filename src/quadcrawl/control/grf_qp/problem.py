@@ -42,7 +42,13 @@ f_i like them (:func:`torque_constraints`, :func:`fill_torque_rows`):
 
     J_i^T f_i >= g_i - tau_max_i,     -J_i^T f_i >= -g_i - tau_max_i.
 
-Every constraint is block diagonal, so the QP is feasible iff each leg's own rows are. The force
+A contact that acts on a leg's joints without being its foot (a stance leg's shin on an edge, Section V-D)
+adds its force to that leg's rows, ``|g_i - J_i^T f_i - J_c^T f_c| <= tau_max_i``, an off-diagonal block
+(``Workspace.fill_coupled``); such a contact may carry nothing (f_min <= 0), so with it at zero force the
+rows are the leg's own again.
+
+Every constraint is block diagonal but for those couplings, so the QP is feasible iff each leg's own rows
+are, with its coupled contacts unloaded. The force
 ``f0_i = max(f_min_i, 0) n_i`` satisfies the leg's normal bounds and its pyramid; where the solver finds the QP
 infeasible, the torque rows that f0_i breaks (the smallest support force already asks for more than the
 limit, e.g. near a singular leg) are relaxed to their value at f0_i (``b <- min(b, C_row f0_i)``,
@@ -373,9 +379,11 @@ def fill_torque_rows(
 def relax_torque_rows(b_legs: NDArray[np.float64], jacobians: NDArray[np.float64], f0: NDArray[np.float64]) -> int:
     """Relax the torque rows that each leg's smallest support force ``f0`` breaks: ``b <- min(b, C_row f0)``.
 
-    Every constraint of the QP is block diagonal, and ``f0_i = max(f_min_i, 0) n_i`` meets leg i's normal
-    bounds and pyramid, so after this the QP is feasible (``f0`` is a feasible point); rows ``f0`` meets keep
-    their bounds.
+    Every constraint of the QP is block diagonal but for coupled contacts (a stance leg's shin in its leg's
+    torque rows, :meth:`~quadcrawl.control.grf_qp.workspace.Workspace.fill_coupled`), whose f_min is <= 0, so
+    their smallest force is zero; ``f0_i = max(f_min_i, 0) n_i`` meets leg i's normal bounds and pyramid, so
+    after this the QP is feasible (``f0`` with zero coupled forces is a feasible point); rows ``f0`` meets
+    keep their bounds.
 
     Args:
         b_legs: (k_t, 2, 3) view of b's torque rows, as :func:`fill_torque_rows` wrote them.
