@@ -220,6 +220,13 @@ class StepReflexParams(Schema, path="controller.step_reflex"):
     max_per_swing: int = param(
         2, ge=1, doc="ours: most reflexes in one swing (a reflex's own swing may meet the obstacle once more)"
     )
+    lift_m: float = param(
+        0.07,
+        unit="m",
+        ge=0.0,
+        doc="ours: a reflex whose leg has a joint at its limit raises the trunk by up to this (0: never)",
+    )
+    lift_speed_mps: float = param(0.3, unit="m/s", gt=0.0, doc="ours: the rate of that rise")
 
 
 @dataclass(frozen=True)

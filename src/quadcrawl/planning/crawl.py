@@ -57,7 +57,7 @@ from quadcrawl.planning.vision import project_terrain_normal, swing_frame, visio
 from quadcrawl.planning.zmp_shift import ZmpShift
 from quadcrawl.reflexes.height_reflex import HeightReflex
 from quadcrawl.reflexes.slip import SlipDetector
-from quadcrawl.reflexes.step_reflex import StepReflex
+from quadcrawl.reflexes.step_reflex import StepReflex, TrunkLift
 
 __all__ = ["CrawlPlanner"]
 
@@ -106,6 +106,7 @@ class CrawlPlanner:
         self.terrain = TerrainEstimator(params.terrain)
         self.slip = SlipDetector(params.slip, params.friction_mu)
         self.step_reflex = StepReflex(params.step_reflex)
+        self.trunk_lift = TrunkLift(params.step_reflex)  # a reflex at a joint limit raises the trunk (ours)
         self.height_reflex = HeightReflex(params.height_reflex, params.touchdown.search_speed_mps)
         self.reset(np.zeros(3), 0.0, np.zeros((4, 3)))
 
@@ -124,6 +125,7 @@ class CrawlPlanner:
         self.plane = self.terrain.reset(self.feet_ref)
         self.slip.reset(self.feet_ref)
         self.step_reflex.reset()
+        self.trunk_lift.reset()
         self.height_reflex.reset()
         self.liftoff_z = np.array(self.feet_ref[:, 2])  # [m] each leg's last lift-off height (world)
         self.rises: deque[float] = deque(maxlen=max(self.p.rise_memory_swings, 1))  # sensed rises [m]
@@ -166,6 +168,7 @@ class CrawlPlanner:
         # The height reflex ends here: the new body motion starts from the actual (lowered) CoM and goes back
         # to the nominal height above the new terrain plane.
         self.height_reflex.end()
+        self.trunk_lift.end()
         self.plane = self.terrain.update(t, feet)
         self._update_stair_mode(st)
         proj = support_triangle_target(feet[:, :2], self.sm.swing_leg, self.p.com_margin_m)  # Fig. 6
@@ -389,6 +392,8 @@ class CrawlPlanner:
             self.swing_t0 = t
             self.step_reflex.started(leg, t)
             self._reflexes_in_swing += 1
+            if self._near_joint_limit(st, leg):  # the leg cannot follow its retraction: raise its hip (ours)
+                self.trunk_lift.start(t, self._stance_reach_room(st, leg))
 
     def _at_joint_limit(self, st: RobotState, leg: int) -> bool:
         """Whether a joint of ``leg`` is within ``step_reflex.joint_limit_margin_rad`` of a limit (encoders)
@@ -396,12 +401,28 @@ class CrawlPlanner:
         joint into its limit shows as a foot force of that size (61-160 N measured, a hind leg at its HFE limit
         on the 22 deg descent), a foot that hit a riser feels more (500-600 N, a front foot at a stair's riser
         with its knee at the limit)."""
-        if self._q_lower is None or _norm3(st.grf[leg]) >= 4.0 * self.p.step_reflex.threshold_n:
+        if _norm3(st.grf[leg]) >= 4.0 * self.p.step_reflex.threshold_n:
+            return False
+        return self._near_joint_limit(st, leg)
+
+    def _near_joint_limit(self, st: RobotState, leg: int) -> bool:
+        """Whether a joint of ``leg`` is within ``step_reflex.joint_limit_margin_rad`` of a limit (encoders)."""
+        if self._q_lower is None:
             return False
         j = slice(3 * leg, 3 * leg + 3)
         margin = self.p.step_reflex.joint_limit_margin_rad
         q = st.q[j]
         return bool(np.any(q <= self._q_lower[j] + margin) or np.any(q >= self._q_upper[j] - margin))
+
+    def _stance_reach_room(self, st: RobotState, swing_leg: int) -> float:
+        """[m] how much farther the stance legs' hips may rise before a leg reaches ``leg_reach_m`` (the least
+        over the stance legs of the reach left, hip to foot)."""
+        room = math.inf
+        for leg in range(4):
+            if leg != swing_leg:
+                hip_w = st.base_pos + st.R_WB @ self.hips_in_base[leg]
+                room = min(room, self.p.leg_reach_m - _norm3(hip_w - st.feet_pos[leg]))
+        return max(room, 0.0)
 
     def _swing_reference(self, ts: float) -> tuple[np.ndarray, np.ndarray, bool]:
         """``self.swing.reference(ts)``, computed once per tick: the step-reflex check, the workspace check and
@@ -539,6 +560,9 @@ class CrawlPlanner:
         c, cd, cdd, R, w, wd = self.body.reference(t - self.body_t0)
         if self.height_reflex.offset != 0.0:
             c[2] += self.height_reflex.offset  # c is a fresh array
+        if self.trunk_lift.active:
+            c[2] += self.trunk_lift.offset(t)
+            cd[2] += self.trunk_lift.rate(t)  # cd is a fresh array too
         trunk = TrunkReference(com_pos=c, com_vel=cd, com_acc=cdd, R_des=R, omega=w, omega_dot=wd)
         feet = self.feet_ref.copy()
         feet_vel = np.zeros((4, 3))
@@ -570,6 +594,8 @@ class CrawlPlanner:
     def reflexes(self) -> dict[str, int]:
         """Reflex activations so far by name (Section V): step, height, slip (and restep when it happened)."""
         out = {"step": self.step_reflex.count, "height": self.height_reflex.count, "slip": self.slip.count}
+        if self.trunk_lift.count:
+            out["lift"] = self.trunk_lift.count
         if self.resteps:
             out["restep"] = self.resteps
         return out

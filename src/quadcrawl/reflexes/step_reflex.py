@@ -10,6 +10,14 @@ acceleration, which also shows in the torque-based GRF estimate, is not taken fo
 Missed reflex (V-C): an impact detected in swing-down does not trigger the reflex then; it is scheduled for
 the beginning of that leg's next swing, which then starts with the retraction (r_x = 0: straight up by r_z).
 The reflex's own motion (:class:`~quadcrawl.planning.swing.StepReflexTrajectory`) is the planner's.
+
+Trunk lift (ours, the paper has none): a reflex whose leg has a joint at a limit cannot follow its retraction.
+Measured on blind stairs (rough courses 101 and 109): a front foot that lifted off a few cm short of a riser, the
+trunk pitched to the flight, met its HFE upper limit 5-6 cm up; then the leg can raise its foot only by moving it
+forward (knee flexion), into the riser, and the foot stayed wedged there through two reflexes (~1.5 s) and was set
+down short of the riser again. Raising the hip gives the foot its height back: the trunk rises by up to
+``lift_m`` at ``lift_speed_mps`` (no more than the stance legs can extend) and comes back down in the next body
+motion, which starts from the actual CoM (as the height reflex does, V-B).
 """
 
 from __future__ import annotations
@@ -20,7 +28,7 @@ import numpy as np
 
 from quadcrawl.config import StepReflexParams
 
-__all__ = ["StepReflex", "frontal_impact", "retraction_angle"]
+__all__ = ["StepReflex", "TrunkLift", "frontal_impact", "retraction_angle"]
 
 log = logging.getLogger(__name__)
 
@@ -123,3 +131,52 @@ class StepReflex:
         """Count a reflex started on ``leg`` at time t [s]."""
         self.count += 1
         log.debug("step reflex on leg %d at t=%.2f", leg, t)
+
+
+class TrunkLift:
+    """The trunk's rise ``offset(t)`` [m] (>= 0) after a step reflex at a joint limit (module docstring):
+    ``start`` it with the rise the stance legs allow, ``end`` it at the next body motion; ``count`` starts."""
+
+    def __init__(self, params: StepReflexParams) -> None:
+        self.params = params
+        self.count = 0
+        self.end()
+
+    def reset(self) -> None:
+        """No rise, none counted."""
+        self.count = 0
+        self.end()
+
+    def end(self) -> None:
+        """The body motion starts from the actual (raised) CoM: no offset any more."""
+        self.t0: float | None = None
+        self.height = 0.0
+
+    @property
+    def active(self) -> bool:
+        """Whether the trunk is being (or has been) raised since the last body-motion start."""
+        return self.t0 is not None
+
+    def start(self, t: float, room_m: float) -> bool:
+        """A reflex at a joint limit at time t [s]; ``room_m`` [m] how far the stance legs can still extend.
+        Returns whether a rise starts (not when one is already on, nor without room, nor when disabled)."""
+        p = self.params
+        height = min(p.lift_m, room_m)
+        if self.active or p.lift_m <= 0.0 or height <= 0.0:
+            return False
+        self.t0, self.height = t, height
+        self.count += 1
+        log.debug("trunk lift of %.3f m at t=%.2f (step reflex at a joint limit)", height, t)
+        return True
+
+    def offset(self, t: float) -> float:
+        """[m] the rise at time t [s]: up at ``lift_speed_mps`` to ``height``."""
+        if self.t0 is None:
+            return 0.0
+        return min(self.height, self.params.lift_speed_mps * max(t - self.t0, 0.0))
+
+    def rate(self, t: float) -> float:
+        """[m/s] the rise's rate at time t [s] (``lift_speed_mps`` while rising, 0 once up)."""
+        if self.t0 is None or self.offset(t) >= self.height:
+            return 0.0
+        return self.params.lift_speed_mps
