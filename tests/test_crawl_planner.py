@@ -127,6 +127,53 @@ def test_no_step_reflex_while_the_swing_leg_is_at_a_joint_limit() -> None:
     assert counts["free"] >= 3 and counts["limit"] == counts["limit 160"] == 0 and counts["riser"] >= 3, counts
 
 
+def test_a_reflex_at_a_joint_limit_raises_the_trunk_until_the_next_body_motion() -> None:
+    """A foot that hits a riser (500 N) while a joint of its leg is at a limit cannot follow its retraction (blind
+    stairs: a front foot wedged at the riser, its HFE at the upper limit): the trunk's height reference rises by
+    step_reflex.lift_m at lift_speed_mps during the reflex, and the next body motion starts from there. A leg
+    clear of its limits gets the reflex and no rise."""
+    params = ControllerParams()
+    p = params.step_reflex
+    free = (np.full(12, -1.0), np.full(12, 1.0))
+    at_limit = (np.full(12, -1.0), np.full(12, 0.02))  # q = 0 is 0.02 rad from an upper limit (margin 0.05)
+    rises = {}
+    for name, joint_limits in (("free", free), ("limit", at_limit)):
+        crawl = SyntheticCrawl(params)
+        crawl.planner = pl = CrawlPlanner(params, HIPS, joint_limits=joint_limits)
+        pl.reset(COM0, 0.0, crawl.feet)
+        crawl.impact_force_n = 500.0
+        first: list[float] = []
+        check = pl._check_step_reflex
+
+        def checked(t, st, leg, check=check, pl=pl, first=first):
+            count = pl.step_reflex.count
+            check(t, st, leg)
+            if pl.step_reflex.count > count and not first:
+                first.append(t)
+
+        pl._check_step_reflex = checked
+        z: list[tuple[float, float, str]] = []
+        while crawl.t < 8.0:
+            crawl.run(crawl.t + DT, Command(0.1), impact=_in_swing_up)
+            z.append((crawl.t, float(crawl.out.trunk.com_pos[2]), pl.phase.name))
+        assert first, name
+        t0 = first[0]
+        before = next(zz for t, zz, _ in reversed(z) if t < t0)
+        in_reflex = [(t, zz) for t, zz, ph in z if t0 <= t and ph == "SWING"]
+        rises[name] = max(zz for _, zz in in_reflex) - before
+        if name == "limit":
+            assert pl.reflexes["lift"] >= 1
+            t_up = t0 + p.lift_m / p.lift_speed_mps
+            assert in_reflex[-1][0] > t_up  # the reflex lasts longer than the rise
+            # the rise's ramp: lift_speed_mps until lift_m, then held
+            at = min(in_reflex, key=lambda e: abs(e[0] - (t0 + 0.1)))
+            assert at[1] - before == pytest.approx(p.lift_speed_mps * (at[0] - t0 + DT), abs=0.01)
+        else:
+            assert "lift" not in pl.reflexes
+    assert rises["free"] == pytest.approx(0.0, abs=1e-9)
+    assert rises["limit"] == pytest.approx(p.lift_m, abs=1e-6)
+
+
 def test_no_haptic_touchdown_at_the_apex_of_a_slow_swing() -> None:
     """Turning on the spot at 0.01 rad/s the feet hardly move sideways, so a foot is slow at its apex, where the
     synthetic world (as a leg decelerating there does in the torque-based estimate) shows a force on it: with

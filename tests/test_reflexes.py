@@ -9,14 +9,14 @@ import math
 import numpy as np
 import pytest
 
-from quadcrawl.config import ControllerParams, SlipParams
+from quadcrawl.config import ControllerParams, SlipParams, StepReflexParams
 from quadcrawl.estimation.terrain_plane import terrain_frame
 from quadcrawl.interface import Command
 from quadcrawl.planning.crawl import CrawlPlanner
 from quadcrawl.planning.state_machine import Phase
 from quadcrawl.planning.swing import StepReflexTrajectory
 from quadcrawl.reflexes.slip import estimate_friction, slipping
-from quadcrawl.reflexes.step_reflex import frontal_impact, retraction_angle
+from quadcrawl.reflexes.step_reflex import TrunkLift, frontal_impact, retraction_angle
 from synthetic import synthetic_state
 
 R_FLAT = np.eye(3)  # swing frame = world on flat ground, walking along +x
@@ -248,3 +248,21 @@ def test_slip_detection_off_changes_nothing() -> None:
     planner, history = _crawl_with_a_sliding_foot(params, RH, (10, 30), 0.4, 0.7)
     assert planner.reflexes["slip"] == 0
     assert all(np.allclose(o.mu, params.friction_mu) for _, _, o in history)
+
+
+def test_trunk_lift_rises_at_its_rate_to_the_room_the_stance_legs_leave() -> None:
+    """The rise after a reflex at a joint limit: lift_speed_mps * (t - t0) up to min(lift_m, room), then held;
+    one per body motion; none without room or with lift_m = 0; ended by the body motion."""
+    p = StepReflexParams(lift_m=0.07, lift_speed_mps=0.3)
+    lift = TrunkLift(p)
+    assert lift.offset(1.0) == 0.0 and lift.rate(1.0) == 0.0 and not lift.active
+    assert lift.start(2.0, room_m=0.2)
+    assert lift.offset(2.1) == pytest.approx(0.03) and lift.rate(2.1) == pytest.approx(0.3)
+    assert lift.offset(2.5) == pytest.approx(0.07) and lift.rate(2.5) == 0.0  # up after 0.07 / 0.3 s, then held
+    assert not lift.start(2.6, room_m=0.2) and lift.count == 1  # one at a time
+    lift.end()
+    assert lift.offset(2.7) == 0.0 and not lift.active
+    assert lift.start(3.0, room_m=0.04) and lift.offset(4.0) == pytest.approx(0.04)  # the stance legs' room
+    lift.end()
+    assert not lift.start(5.0, room_m=0.0) and lift.count == 2
+    assert not TrunkLift(StepReflexParams(lift_m=0.0)).start(0.0, room_m=0.2)
