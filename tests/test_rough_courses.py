@@ -33,6 +33,17 @@ def test_generated_rough_courses_reach_their_goals(seed: int) -> None:
     assert m["success"] is True and m["fell"] is False, (rough_course(seed), m["warnings"])
 
 
+@pytest.mark.slow  # 30 s and 59 s simulated
+@pytest.mark.parametrize("seed", [101, 109])
+def test_blind_stairs_up_where_a_front_foot_wedged_at_a_riser_reach_the_top(seed: int) -> None:
+    """Stairs up (11.3 cm x 42 cm at 0.09 m/s; 11.9 cm x 46 cm at 0.07 m/s): a front foot lifted off 2-5 cm short
+    of a riser, met its HFE limit 5-6 cm up and stayed wedged at the riser through two reflexes; the robot fell.
+    With the trunk lift after a reflex at a joint limit both reach the top."""
+    m = run_course(rough_course(seed))
+    assert m["success"] is True and m["fell"] is False, m["warnings"]
+    assert m["reflexes"].get("lift", 0) >= 1  # the wedge happened and was answered by the lift
+
+
 def test_support_triangle_target_keeps_its_margin_from_every_edge() -> None:
     # a front foot far ahead on a stair, the other caught behind the riser: the target d from the diagonal
     # LF-RH would lie near the edge LF-RF
