@@ -139,18 +139,18 @@ class TrunkLift:
 
     def __init__(self, params: StepReflexParams) -> None:
         self.params = params
+        self.t0: float | None = None  # [s] when the rise started (None: no rise)
+        self.height = 0.0  # [m] how high it goes
         self.count = 0
-        self.end()
 
     def reset(self) -> None:
         """No rise, none counted."""
-        self.count = 0
         self.end()
+        self.count = 0
 
     def end(self) -> None:
         """The body motion starts from the actual (raised) CoM: no offset any more."""
-        self.t0: float | None = None
-        self.height = 0.0
+        self.t0, self.height = None, 0.0
 
     @property
     def active(self) -> bool:
