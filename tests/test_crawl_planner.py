@@ -9,7 +9,7 @@ import pytest
 
 from quadcrawl.config import ControllerParams
 from quadcrawl.interface import Command, PlannerOutput
-from quadcrawl.planning.crawl import CrawlPlanner
+from quadcrawl.planning.crawl import CrawlPlanner, integrate_heading
 from quadcrawl.planning.state_machine import Phase
 from quadcrawl.planning.stepping import default_step, phase_durations
 from quadcrawl.planning.swing import StepReflexTrajectory, SwingTrajectory
@@ -237,3 +237,34 @@ def test_the_blind_foothold_is_a_step_along_the_plane_from_the_liftoff_foot() ->
     assert sw.p_tg[2] == pytest.approx(sw.p_lo[2] + plane.rise_along(d[0], d[1]), abs=1e-9)
     assert abs(sw.p_tg[2] - h) < 0.03
     assert sw.p_tg[2] - plane.height_at(sw.p_tg[0], sw.p_tg[1]) > 0.02  # 6b3c848 put it on the plane
+
+
+def test_the_heading_set_point_does_not_wind_up_ahead_of_a_trunk_that_does_not_turn() -> None:
+    """A turn asked of a trunk that does not follow (the synthetic trunk's yaw stays 0): the heading set-point,
+    the frame of the footholds, stops at ``heading_lead_max_deg`` ahead of the measured yaw instead of growing
+    with the integral of the yaw rate (0.1 rad/s for 12 s would be 69 deg). Without the anti-windup the
+    footholds of a turning flight rotated 12 deg ahead of the trunk and a front foot crossed under it."""
+    params = ControllerParams()
+    crawl = SyntheticCrawl(params)
+    crawl.run(12.0, Command(0.05, 0.0, 0.1))
+    lead_max = np.radians(params.heading_lead_max_deg)
+    assert crawl.planner.yaw_des == pytest.approx(lead_max, abs=1e-9)
+    crawl.run(16.0, Command(0.05, 0.0, -0.1))  # turning back: the integral moves at once, to the other bound
+    assert crawl.planner.yaw_des == pytest.approx(-lead_max, abs=1e-9)
+    for _, leg, sw in crawl.liftoffs:  # every foothold near its hip's place, none crossed under the trunk
+        assert np.sign(sw.p_tg[1]) == np.sign(HIPS[leg, 1])
+
+
+def test_integrate_heading_anti_windup_on_hand_worked_cases() -> None:
+    """The set-point integrates the rate while within the lead, stops at the bound, is never dragged back by
+    the trunk (a straight walk holds its heading whatever the trunk's sway), and wraps at +-pi."""
+    lead = np.radians(5.0)
+    assert integrate_heading(0.0, 0.1, 0.5, 0.0, lead) == pytest.approx(0.05)  # 2.9 deg: inside the lead
+    assert integrate_heading(0.05, 0.1, 1.0, 0.0, lead) == pytest.approx(lead)  # stopped at the bound
+    assert integrate_heading(0.2, 0.1, 0.01, 0.0, lead) == pytest.approx(0.2)  # beyond it: held, not pulled back
+    assert integrate_heading(0.2, -0.1, 0.01, 0.0, lead) == pytest.approx(0.199)  # back towards the trunk: free
+    assert integrate_heading(0.3, 0.0, 1.0, -0.2, lead) == 0.3  # no rate: the trunk's yaw drags nothing
+    assert integrate_heading(0.0, 0.1, 0.01, 0.0, float("inf")) == pytest.approx(0.001)  # unlimited
+    # across the wrap: the trunk at 179 deg, the set-point at -179 deg (2 deg ahead, turning left)
+    yaw_des = integrate_heading(np.radians(-179.0), 0.1, 1.0, np.radians(179.0), lead)
+    assert yaw_des == pytest.approx(np.radians(-179.0 + 3.0))

@@ -480,6 +480,13 @@ class ControllerParams(Schema, path="controller"):
     foothold_step_fraction: float = param(
         0.55, gt=0.0, doc="share of the default step placed ahead of the hip (eq. 12: 1)"
     )
+    heading_lead_max_deg: float | None = param(
+        5.0,
+        unit="deg",
+        gt=0.0,
+        doc="ours: the heading set-point (integral of the commanded yaw rate) runs at most this far ahead of the "
+        "trunk's measured yaw while turning (anti-windup; None in code: unlimited)",
+    )
     rise_memory_swings: int = param(
         8,
         ge=0,

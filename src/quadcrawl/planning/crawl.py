@@ -59,7 +59,7 @@ from quadcrawl.reflexes.height_reflex import HeightReflex
 from quadcrawl.reflexes.slip import SlipDetector
 from quadcrawl.reflexes.step_reflex import StepReflex
 
-__all__ = ["CrawlPlanner"]
+__all__ = ["CrawlPlanner", "integrate_heading"]
 
 log = logging.getLogger(__name__)
 
@@ -74,6 +74,31 @@ def _norm3(v: np.ndarray) -> float:
     """Euclidean norm of a 3-vector, on plain floats (np.linalg.norm costs microseconds on such arrays)."""
     x, y, z = v.tolist()
     return math.sqrt(x * x + y * y + z * z)
+
+
+def _yaw_of(R_WB: np.ndarray) -> float:
+    """[rad] the heading of the base's x axis projected on the ground."""
+    return math.atan2(float(R_WB[1, 0]), float(R_WB[0, 0]))
+
+
+def integrate_heading(yaw_des: float, yaw_rate: float, dt: float, yaw: float, lead_max: float) -> float:
+    """The user's heading [rad] one tick on: ``yaw_des`` + ``yaw_rate`` dt, with anti-windup (ours): the
+    integration stops where it would put the set-point more than ``lead_max`` [rad] ahead of the trunk's
+    measured ``yaw`` [rad] in the turn's direction. It never moves the set-point back against the rate (a
+    trunk that lags, or sways, drags nothing: on a straight walk, yaw rate 0, the set-point holds).
+
+    The footholds are planned in the heading frame (:meth:`CrawlPlanner._blind_target`) and the trunk's yaw
+    follows the feet one step at a time, so a commanded turn faster than the crawl can turn would rotate
+    every foothold further and further from its hip: on a flight turning 64 deg the set-point ran 12 deg
+    ahead of the trunk and the front foot's foothold crossed under the trunk (benchmarks/stairs_courses.py,
+    seed 2)."""
+    new = yaw_des + yaw_rate * dt
+    if yaw_rate == 0.0 or not math.isfinite(lead_max):
+        return new
+    lead_now = (yaw_des - yaw + math.pi) % (2.0 * math.pi) - math.pi  # wrap(yaw_des - yaw)
+    if yaw_rate > 0.0:
+        return max(yaw_des, min(new, yaw_des - lead_now + lead_max))
+    return min(yaw_des, max(new, yaw_des - lead_now - lead_max))
 
 
 class CrawlPlanner:
@@ -94,6 +119,8 @@ class CrawlPlanner:
         # the ZMP shift of the CoM target (eqs. 38-40); needs the robot's mass [kg] (None: no shift)
         self.zmp = ZmpShift(mass_kg, params.zmp_shift_filter_s, params.zmp_shift_max_m) if mass_kg else None
         self._cos_touchdown_cone = math.cos(math.radians(params.touchdown.force_cone_deg))
+        lead = params.heading_lead_max_deg
+        self._heading_lead_max = math.inf if lead is None else math.radians(lead)  # [rad]
         # (12,) [rad] lower and upper joint limits, leg order: a foot held back at the end of its leg's range is
         # no obstacle for the step reflex (None: unknown, never the case for a robot built from its URDF)
         self._q_lower, self._q_upper = (None, None) if joint_limits is None else map(np.asarray, joint_limits)
@@ -459,7 +486,7 @@ class CrawlPlanner:
         cmd = command.as_tuple()
         moving = not command.is_zero
         dt = 0.0 if self.t_last is None else t - self.t_last
-        self.yaw_des += cmd[2] * dt
+        self.yaw_des = integrate_heading(self.yaw_des, cmd[2], dt, _yaw_of(st.R_WB), self._heading_lead_max)
         self.t_last = t
         if self.zmp is not None:
             self.zmp.update(dt, st.external_wrench)
