@@ -317,20 +317,6 @@ def test_conservative_stepping_moves_a_foothold_off_the_edge() -> None:
     assert conservative_foothold(foot, mid, m, edge_margin_m=0.08, max_shift_m=0.14, flat_m=0.025)[1] == 0.0
 
 
-def test_conservative_stepping_keeps_a_longer_margin_before_the_next_riser() -> None:
-    """A foothold 11 cm before the riser at x = 0.98 (0.48 m treads, risers at 0.5 and 0.98) is level for 10 cm
-    either side and stays with the symmetric margin; with ``ahead_margin_m`` = 0.14 it moves back until 14 cm
-    ahead of it are level (x <= 0.84), and still keeps 10 cm behind it level (x >= 0.60). The defaults ask
-    the longer margin ahead."""
-    m = GridMap(STAIRS, resolution=0.01)
-    foot, target = np.array([0.55, 0.0, 0.14]), np.array([0.87, 0.0, 0.14])
-    kw = {"edge_margin_m": 0.10, "max_shift_m": 0.14, "flat_m": 0.025}
-    assert conservative_foothold(foot, target, m, **kw)[1] == 0.0
-    tg, shift = conservative_foothold(foot, target, m, ahead_margin_m=0.14, **kw)
-    assert shift < 0.0 and 0.60 <= tg[0] <= 0.84 + 1e-9 and tg[2] == pytest.approx(0.14)
-    assert ControllerParams().vision.edge_margin_ahead_m > ControllerParams().vision.edge_margin_m
-
-
 def test_rise_ahead_sees_a_riser_close_before_the_liftoff_foot_only() -> None:
     """Risers at x = 0.5 (14 cm) and 0.98: the sole at x = 0.45 on the ground has the riser 5 cm ahead (14 cm
     within 12 cm, 0 within 4 cm); at mid-tread (x = 0.74) nothing rises within 12 cm; a step backwards (target
@@ -346,9 +332,8 @@ def test_rise_ahead_sees_a_riser_close_before_the_liftoff_foot_only() -> None:
 def test_a_full_vision_swing_before_a_near_riser_rises_no_faster_than_the_near_riser_limit() -> None:
     """On the synthetic flight every full-vision swing whose lift-off foot has a riser within ``near_riser_m``
     ahead lasts long enough that its rise peaks under ``near_riser_rise_speed_mps``: 1.875 h / (chi T) (the
-    quintic's peak). At least one such swing happens (the crawl climbs four treads; with the symmetric 10 cm
-    margin of conservative stepping its right legs lift off 10 cm before a riser at every other step)."""
-    params = ControllerParams.from_table({"vision": {"edge_margin_ahead_m": 0.10}})
+    quintic's peak). At least one such swing happens (the crawl climbs four treads)."""
+    params = ControllerParams()
     vp = params.vision
     m = GridMap(STAIRS, x_range=(-1.0, 4.0))
     trajectories: list = []

@@ -312,13 +312,6 @@ class VisionParams(Schema, path="controller.vision"):
     edge_margin_m: float = param(
         0.10, unit="m", ge=0.0, doc="conservative stepping: level ground this far before and after a foothold"
     )
-    edge_margin_ahead_m: float = param(
-        0.14,
-        unit="m",
-        ge=0.0,
-        doc="ours: conservative stepping: level ground this far after a foothold, along the step (the next swing "
-        "lifts off there: a riser close ahead caught the rising foot)",
-    )
     stair_pitch_fraction: float = param(
         0.5, ge=0.0, le=1.0, doc="ours: in stair mode the trunk pitches by this share of the terrain plane's pitch"
     )

@@ -298,7 +298,6 @@ class CrawlPlanner:
                 edge_margin_m=vp.edge_margin_m,
                 max_shift_m=vp.edge_shift_max_m,
                 flat_m=vp.flat_tol_m,
-                ahead_margin_m=vp.edge_margin_ahead_m,
             )
             self.vision_counts["conservative_shifts"] += shift != 0.0
         corrected, used = vision_foothold(target, hm, self.foot_radius)  # eq. (14)
@@ -382,7 +381,6 @@ class CrawlPlanner:
             edge_margin_m=vp.edge_margin_m,
             max_shift_m=vp.edge_shift_max_m,
             flat_m=vp.flat_tol_m,
-            ahead_margin_m=vp.edge_margin_ahead_m,
         )
         corrected, used = vision_foothold(target, hm, self.foot_radius)
         z_next = float(corrected[2]) if used else math.nan

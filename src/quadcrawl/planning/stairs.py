@@ -207,23 +207,16 @@ LEVEL_SLOPE_MAX = math.tan(math.radians(30.0))  # a plane steeper than this is n
 
 
 def _flat_at(
-    height_map: HeightQuery,
-    xy: np.ndarray,
-    direction: np.ndarray,
-    half_width_m: float,
-    spacing_m: float,
-    flat_m: float,
-    ahead_m: float | None = None,
+    height_map: HeightQuery, xy: np.ndarray, direction: np.ndarray, half_width_m: float, spacing_m: float, flat_m: float
 ) -> float:
     """The map's height at ``xy`` (2,) if the terrain is known and level within ``flat_m`` [m] for
-    ``half_width_m`` [m] before it and ``ahead_m`` [m] (default ``half_width_m``) after it along ``direction``
-    (2,) (unit), else NaN.
+    ``half_width_m`` [m] before and after it along ``direction`` (2,) (unit), else NaN.
 
     Level means planar along the direction (ours): the heights' spread about their least-squares line, whose
     slope is at most LEVEL_SLOPE_MAX. A tread is level as before; so is a ramp, on which a spread about the
     horizontal (2 tan(10 deg) x 10 cm = 3.5 cm on a 10 deg ramp with 10 cm margins) found no level foothold at all
     and left footholds next to bricks; an edge stays a jump the line cannot follow."""
-    s = np.arange(-half_width_m, (half_width_m if ahead_m is None else ahead_m) + 1e-9, spacing_m)
+    s = np.arange(-half_width_m, half_width_m + 1e-9, spacing_m)
     h = np.asarray(height_map.heights_at(xy[None, :] + s[:, None] * direction[None, :]), dtype=float)
     if not np.all(np.isfinite(h)):
         return math.nan
@@ -264,18 +257,11 @@ def conservative_foothold(
     max_shift_m: float,
     flat_m: float,
     spacing_m: float = 0.01,
-    ahead_margin_m: float | None = None,
 ) -> tuple[np.ndarray, float]:
     """Conservative stepping (Section VII-B 2): the foothold ``target`` (3,) [m] moved along the horizontal
     direction of the step from the lift-off ``foot`` (3,) [m] (the swing plane's trace) by the smallest shift
     (at most ``max_shift_m``, either way) that puts it where the map is level within ``flat_m`` for
-    ``edge_margin_m`` behind it and ``ahead_margin_m`` (default: ``edge_margin_m``) ahead of it along that
-    direction; its Z from the map there (eq. 14).
-
-    Ours, a longer margin ahead: the foot lifts off from this foothold at its next swing, and a foot set close
-    before the next riser meets its face while it rises (the leg lags a swing's fast rise and its foot moves
-    forward first); the map's cells (4 cm, nearest) and its horizontal registration error take a few cm off
-    the margin the map shows (a foothold 10 cm before a riser in the map stood 4.7 cm before it).
+    ``edge_margin_m`` on both sides along that direction; its Z from the map there (eq. 14).
 
     Returns (foothold (3,), shift [m] along the direction, > 0 forward); the target unchanged (shift 0) when
     it is already away from any edge, when the step has no horizontal direction, or when no shift finds level
@@ -290,7 +276,7 @@ def conservative_foothold(
     for k in range(steps + 1):
         for shift in (k * spacing_m, -k * spacing_m) if k else (0.0,):
             xy = tg[:2] + shift * u
-            z = _flat_at(height_map, xy, u, edge_margin_m, spacing_m, flat_m, ahead_margin_m)
+            z = _flat_at(height_map, xy, u, edge_margin_m, spacing_m, flat_m)
             if math.isfinite(z):
                 if shift == 0.0:
                     return tg, 0.0
