@@ -21,7 +21,7 @@ from quadcrawl.planning.clearance import (
     swing_profile_share,
 )
 from quadcrawl.planning.crawl import CrawlPlanner
-from quadcrawl.planning.stairs import conservative_foothold, detect_stairs, level_runs, resequence_leg, rise_ahead
+from quadcrawl.planning.stairs import conservative_foothold, detect_stairs, level_runs, resequence_leg
 from quadcrawl.planning.state_machine import CrawlStateMachine, Phase
 from quadcrawl.planning.vision import project_terrain_normal, swing_frame, vision_foothold
 from synthetic import synthetic_state
@@ -317,37 +317,6 @@ def test_conservative_stepping_moves_a_foothold_off_the_edge() -> None:
     assert conservative_foothold(foot, mid, m, edge_margin_m=0.08, max_shift_m=0.14, flat_m=0.025)[1] == 0.0
 
 
-def test_rise_ahead_sees_a_riser_close_before_the_liftoff_foot_only() -> None:
-    """Risers at x = 0.5 (14 cm) and 0.98: the sole at x = 0.45 on the ground has the riser 5 cm ahead (14 cm
-    within 12 cm, 0 within 4 cm); at mid-tread (x = 0.74) nothing rises within 12 cm; a step backwards (target
-    behind the foot) looks behind it; a step with no horizontal direction sees nothing."""
-    m = GridMap(STAIRS, resolution=0.01)
-    assert rise_ahead(np.array([0.45, 0.0, 0.0]), np.array([0.8, 0.0, 0.14]), m, 0.12) == pytest.approx(0.14)
-    assert rise_ahead(np.array([0.45, 0.0, 0.0]), np.array([0.8, 0.0, 0.14]), m, 0.04) == 0.0
-    assert rise_ahead(np.array([0.74, 0.0, 0.14]), np.array([1.1, 0.0, 0.28]), m, 0.12) == 0.0
-    assert rise_ahead(np.array([0.55, 0.0, 0.14]), np.array([0.2, 0.0, 0.0]), m, 0.12) == 0.0  # down behind
-    assert rise_ahead(np.array([0.45, 0.0, 0.0]), np.array([0.45, 0.0, 0.1]), m, 0.12) == 0.0
-
-
-def test_a_full_vision_swing_before_a_near_riser_rises_no_faster_than_the_near_riser_limit() -> None:
-    """On the synthetic flight every full-vision swing whose lift-off foot has a riser within ``near_riser_m``
-    ahead lasts long enough that its rise peaks under ``near_riser_rise_speed_mps``: 1.875 h / (chi T) (the
-    quintic's peak). At least one such swing happens (the crawl climbs four treads)."""
-    params = ControllerParams()
-    vp = params.vision
-    m = GridMap(STAIRS, x_range=(-1.0, 4.0))
-    trajectories: list = []
-    pl, _ = crawl_on(m, "full", 30.0, params, trajectories)
-    near = 0
-    for leg, sw in trajectories:
-        sole = sw.p_lo - np.array([0.0, 0.0, pl.foot_radius])
-        if rise_ahead(sole, sw.p_tg, m, vp.near_riser_m) >= vp.near_riser_rise_m:
-            near += 1
-            peak = 1.875 * sw.step_height / (sw.apex_ratio * sw.duration)
-            assert peak <= vp.near_riser_rise_speed_mps + 1e-9, (leg, sw.p_lo, peak)
-    assert near > 0
-
-
 # -- the planner on a synthetic map ----------------------------------------------------------------------------
 HIPS = np.array([[0.37, 0.21, 0.0], [0.37, -0.21, 0.0], [-0.37, 0.21, 0.0], [-0.37, -0.21, 0.0]])
 FEET0 = np.array([[0.37, 0.33, 0.0], [0.37, -0.33, 0.0], [-0.37, 0.33, 0.0], [-0.37, -0.33, 0.0]])
@@ -355,10 +324,10 @@ COM0 = np.array([0.0, 0.0, 0.52])
 DT = 1.0 / 250.0
 
 
-def crawl_on(height_map, use: str | None, until_t: float, params: ControllerParams | None = None, trajectories=None):
+def crawl_on(height_map, use: str | None, until_t: float, params: ControllerParams | None = None):
     """The planner in a world where the trunk and the swing foot follow their references exactly and a swing
     foot touches down where it meets the map (or at its reference's end); returns the planner and every
-    swing's (leg, sampled reference (n, 3)); ``trajectories`` (a list) gets every swing's (leg, trajectory)."""
+    swing's (leg, sampled reference (n, 3))."""
     pl = CrawlPlanner(params or ControllerParams(), HIPS)
     feet = FEET0.copy()
     pl.reset(COM0, 0.0, feet)
@@ -371,8 +340,6 @@ def crawl_on(height_map, use: str | None, until_t: float, params: ControllerPara
         out = pl.update(t, synthetic_state(t, feet, vel, grf, com), Command(0.1), view)
         if before is None and pl.swing is not None:
             swings.append((pl.sm.swing_leg, []))
-            if trajectories is not None:
-                trajectories.append((pl.sm.swing_leg, pl.swing))
         com = out.trunk.com_pos.copy()
         vel[:] = 0.0
         if pl.phase is Phase.SWING:

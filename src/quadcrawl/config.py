@@ -292,19 +292,6 @@ class VisionParams(Schema, path="controller.vision"):
         gt=0.0,
         doc="ours: a full-vision swing lasts long enough that its forward speed peaks below this",
     )
-    near_riser_m: float = param(
-        0.12, unit="m", ge=0.0, doc="ours: a riser within this distance ahead of a lift-off foot is near it (the map's)"
-    )
-    near_riser_rise_m: float = param(
-        0.05, unit="m", gt=0.0, doc="ours: the least rise above the lift-off foot's sole that counts as a near riser"
-    )
-    near_riser_rise_speed_mps: float = param(
-        1.0,
-        unit="m/s",
-        gt=0.0,
-        doc="ours: a full-vision swing lifting off before a near riser lasts long enough that its rise peaks below "
-        "this (the leg lags a faster rise and its foot meets the riser's face)",
-    )
     # stair mode (VII-B)
     resequence_tol_m: float = param(
         0.05, unit="m", gt=0.0, doc="feet of a pair more than this apart in height stand on different steps"

@@ -49,7 +49,7 @@ from quadcrawl.planning.body_motion import (
     yaw_from_ipsilateral_feet,
 )
 from quadcrawl.planning.clearance import optimise_clearance
-from quadcrawl.planning.stairs import conservative_foothold, detect_stairs, resequence_leg, rise_ahead
+from quadcrawl.planning.stairs import conservative_foothold, detect_stairs, resequence_leg
 from quadcrawl.planning.state_machine import CrawlStateMachine, Phase, Transition
 from quadcrawl.planning.stepping import StepPlan, blind_foothold, default_step, phase_durations
 from quadcrawl.planning.swing import StepReflexTrajectory, SwingTrajectory
@@ -246,7 +246,6 @@ class CrawlPlanner:
                 vp = self.p.vision
                 T_sw = max(T_sw, 1.875 * step_height / (apex_ratio * vp.rise_speed_max_mps))
                 T_sw = max(T_sw, 1.875 * math.hypot(target[0] - lo[0], target[1] - lo[1]) / vp.swing_speed_max_mps)
-                T_sw = max(T_sw, self._near_riser_swing_time(lo, target, step_height, apex_ratio))
             # a vision swing frame is tilted to the step; the searching motion stays along the terrain normal n_t
             # (IV-A): along the tilted axis a foot that searches for a lower tread creeps towards the next riser
             normal = self.plane.normal if used and self._map.use == "full" else None
@@ -326,21 +325,6 @@ class CrawlPlanner:
         if c.valid:
             return corrected, R_WS, c.step_height_m, c.apex_ratio, True
         return corrected, R_WS, step_height, sp.apex_ratio, True
-
-    def _near_riser_swing_time(
-        self, lo: np.ndarray, target: np.ndarray, step_height: float, apex_ratio: float
-    ) -> float:
-        """[s] the shortest duration of a full-vision swing that lifts off from ``lo`` (3,) [m] with a riser of
-        at least ``vision.near_riser_rise_m`` within ``vision.near_riser_m`` ahead (the map's): its rise peaks
-        at ``vision.near_riser_rise_speed_mps`` (0 without such a riser). Ours: the leg lags a fast rise and its
-        foot first moves forward (measured: 7 cm under and 6 cm ahead of a 1.9 m/s rise's reference 0.13 s into
-        the swing), so a foot 4-6 cm before a riser met its face and friction held it there (benchmarks/
-        stairs_courses.py seed 7, 14.8 cm rises)."""
-        vp = self.p.vision
-        sole = np.array([lo[0], lo[1], lo[2] - self.foot_radius])
-        if rise_ahead(sole, target, self._map.height_map, vp.near_riser_m) < vp.near_riser_rise_m:
-            return 0.0
-        return 1.875 * step_height / (apex_ratio * vp.near_riser_rise_speed_mps)
 
     def _update_stair_mode(self, st: RobotState) -> None:
         """Stair mode (VII-B) at a body-motion start: on with a full map when ``stair_mode`` is "on"; with "auto"

@@ -39,7 +39,6 @@ __all__ = [
     "level_runs",
     "profile_risers",
     "resequence_leg",
-    "rise_ahead",
 ]
 
 
@@ -226,26 +225,6 @@ def _flat_at(
     if abs(slope) > LEVEL_SLOPE_MAX or float(r.max() - r.min()) > flat_m:
         return math.nan
     return map_height(height_map, xy[0], xy[1])
-
-
-def rise_ahead(
-    foot: np.ndarray, target: np.ndarray, height_map: HeightQuery, distance_m: float, spacing_m: float = 0.01
-) -> float:
-    """[m] how far the map rises above the sole of the lift-off ``foot`` (3,) [m] (its centre less
-    ``foot_radius`` is the caller's: pass the sole's point) within ``distance_m`` ahead of it, along the
-    horizontal direction of the step to ``target`` (3,) [m]; 0 where nothing rises (or the step has no
-    horizontal direction), unknown cells ignored. A riser close before a foot that lifts off (ours: its face
-    catches the rising foot, which lags a fast rise)."""
-    f = np.asarray(foot, dtype=float)
-    d = np.asarray(target, dtype=float)[:2] - f[:2]
-    length = float(np.hypot(d[0], d[1]))
-    if length < 1e-6:
-        return 0.0
-    u = d / length
-    s = np.arange(spacing_m, distance_m + 1e-9, spacing_m)
-    h = np.asarray(height_map.heights_at(f[None, :2] + s[:, None] * u[None, :]), dtype=float)
-    h = h[np.isfinite(h)]
-    return float(max(np.max(h) - f[2], 0.0)) if h.size else 0.0
 
 
 def conservative_foothold(
