@@ -10,6 +10,8 @@ import pinocchio as pin
 __all__ = [
     "cross",
     "matrix_to_rpy",
+    "wrap_angle",
+    "yaw_of",
     "quat_xyzw_to_rpy",
     "quat_xyzw_to_matrix",
     "rotation_error",
@@ -55,6 +57,16 @@ def matrix_to_rpy(R: np.ndarray) -> np.ndarray:
     (r00, _, _), (r10, _, _), (r20, r21, r22) = np.asarray(R, dtype=float).tolist()
     pitch = math.asin(min(max(-r20, -1.0), 1.0))
     return np.array([math.atan2(r21, r22), pitch, math.atan2(r10, r00)])
+
+
+def wrap_angle(a: float) -> float:
+    """``a`` [rad] wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def yaw_of(R: np.ndarray) -> float:
+    """[rad] the heading of a frame's x axis projected on the ground: ``matrix_to_rpy(R)[2]``, alone."""
+    return math.atan2(float(R[1, 0]), float(R[0, 0]))
 
 
 def quat_xyzw_to_rpy(q: np.ndarray) -> np.ndarray:

@@ -39,7 +39,7 @@ from quadcrawl.config import ControllerParams
 from quadcrawl.estimation.terrain import TerrainEstimator
 from quadcrawl.estimation.terrain_plane import PlaneFit, terrain_frame, terrain_roll_pitch
 from quadcrawl.interface import Command, MapView, PlannerOutput, PlannerStatus, RobotState, TrunkReference
-from quadcrawl.mathx.rotations import matrix_to_rpy
+from quadcrawl.mathx.rotations import matrix_to_rpy, wrap_angle, yaw_of
 from quadcrawl.planning.body_motion import (
     BodyMotion,
     com_target_on_slope,
@@ -76,11 +76,6 @@ def _norm3(v: np.ndarray) -> float:
     return math.sqrt(x * x + y * y + z * z)
 
 
-def _yaw_of(R_WB: np.ndarray) -> float:
-    """[rad] the heading of the base's x axis projected on the ground."""
-    return math.atan2(float(R_WB[1, 0]), float(R_WB[0, 0]))
-
-
 def integrate_heading(yaw_des: float, yaw_rate: float, dt: float, yaw: float, lead_max: float) -> float:
     """The user's heading [rad] one tick on: ``yaw_des`` + ``yaw_rate`` dt, with anti-windup (ours): the
     integration stops where it would put the set-point more than ``lead_max`` [rad] ahead of the trunk's
@@ -95,7 +90,7 @@ def integrate_heading(yaw_des: float, yaw_rate: float, dt: float, yaw: float, le
     new = yaw_des + yaw_rate * dt
     if yaw_rate == 0.0 or not math.isfinite(lead_max):
         return new
-    lead_now = (yaw_des - yaw + math.pi) % (2.0 * math.pi) - math.pi  # wrap(yaw_des - yaw)
+    lead_now = wrap_angle(yaw_des - yaw)
     if yaw_rate > 0.0:
         return max(yaw_des, min(new, yaw_des - lead_now + lead_max))
     return min(yaw_des, max(new, yaw_des - lead_now - lead_max))
@@ -441,14 +436,17 @@ class CrawlPlanner:
         q = st.q[j]
         return bool(np.any(q <= self._q_lower[j] + margin) or np.any(q >= self._q_upper[j] - margin))
 
+    def _hip_in_world(self, st: RobotState, leg: int) -> np.ndarray:
+        """(3,) [m] the leg's HAA joint in the world, at the estimated trunk pose."""
+        return st.base_pos + st.R_WB @ self.hips_in_base[leg]
+
     def _stance_reach_room(self, st: RobotState, swing_leg: int) -> float:
         """[m] how much farther the stance legs' hips may rise before a leg reaches ``leg_reach_m`` (the least
         over the stance legs of the reach left, hip to foot)."""
         room = math.inf
         for leg in range(4):
             if leg != swing_leg:
-                hip_w = st.base_pos + st.R_WB @ self.hips_in_base[leg]
-                room = min(room, self.p.leg_reach_m - _norm3(hip_w - st.feet_pos[leg]))
+                room = min(room, self.p.leg_reach_m - _norm3(self._hip_in_world(st, leg) - st.feet_pos[leg]))
         return max(room, 0.0)
 
     def _swing_reference(self, ts: float) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -507,7 +505,7 @@ class CrawlPlanner:
         cmd = command.as_tuple()
         moving = not command.is_zero
         dt = 0.0 if self.t_last is None else t - self.t_last
-        self.yaw_des = integrate_heading(self.yaw_des, cmd[2], dt, _yaw_of(st.R_WB), self._heading_lead_max)
+        self.yaw_des = integrate_heading(self.yaw_des, cmd[2], dt, yaw_of(st.R_WB), self._heading_lead_max)
         self.t_last = t
         if self.zmp is not None:
             self.zmp.update(dt, st.external_wrench)
@@ -569,8 +567,7 @@ class CrawlPlanner:
         ref, _, searching = self._swing_reference(ts)
         if not searching:
             return False
-        hip_w = st.base_pos + st.R_WB @ self.hips_in_base[leg]
-        margin = self.p.leg_reach_m - float(np.linalg.norm(ref - hip_w))  # [m] left to the workspace limit
+        margin = self.p.leg_reach_m - float(np.linalg.norm(ref - self._hip_in_world(st, leg)))  # [m] left to the limit
         self.height_reflex.update(t, dt, leg, margin)
         if margin < 0.0:
             log.debug("leg %d reached the workspace limit while searching at t=%.2f", leg, t)

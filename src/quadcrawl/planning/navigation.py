@@ -31,6 +31,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from quadcrawl.interface import Command
+from quadcrawl.mathx.rotations import wrap_angle, yaw_of
 
 __all__ = [
     "HEADING_GAIN_PER_S",
@@ -43,11 +44,6 @@ __all__ = [
 PASS_RADIUS_M = 0.3  # [m] a waypoint is passed within this distance of the trunk's (x, y)
 HEADING_GAIN_PER_S = 0.5  # [1/s] K_psi: yaw rate per radian of heading error
 MAX_YAW_RATE_RADPS = 0.1  # [rad/s] |yaw_rate| limit
-
-
-def wrap_angle(a: float) -> float:
-    """``a`` [rad] wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class WaypointFollower:
@@ -108,5 +104,4 @@ class WaypointFollower:
     def update_from_rotation(self, base_pos: np.ndarray, R_WB: np.ndarray) -> Command:
         """:meth:`update` from an estimated base position (3,) [m] and orientation (3, 3) (its yaw: the heading
         of the base's x axis projected on the ground)."""
-        yaw = math.atan2(float(R_WB[1, 0]), float(R_WB[0, 0]))
-        return self.update(base_pos[:2], yaw)
+        return self.update(base_pos[:2], yaw_of(R_WB))
