@@ -225,6 +225,24 @@ def test_a_swinging_leg_counts_by_its_force_and_a_stance_leg_fully() -> None:
     assert np.allclose(w, [0.0, 0.5, 1.0, 1.0])  # |f| = 30, 100, 200 (a riser's push: across the normal), 5
 
 
+def test_the_plain_float_wrench_and_weights_match_numpys_formulas() -> None:
+    """known_wrench and contact_weights (plain floats for speed) against the array formulas of eq. (32) and
+    the ramp, on random forces; a NaN force gives a NaN weight, as np.clip does."""
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        com, feet, grf = rng.normal(size=3), rng.normal(size=(4, 3)), rng.normal(size=(4, 3)) * 150.0
+        weights, swinging = rng.uniform(size=4), rng.uniform(size=4) < 0.5
+        f = grf * weights[:, None]
+        expected = np.concatenate((MASS * GRAVITY + f.sum(axis=0), np.cross(feet - com, f).sum(axis=0)))
+        assert np.allclose(known_wrench(MASS, GRAVITY, com, feet, grf, weights), expected, rtol=1e-12, atol=1e-9)
+        ramp = np.clip((np.linalg.norm(grf, axis=1) - 50.0) / 100.0, 0.0, 1.0)
+        w = contact_weights(grf, swinging, (50.0, 150.0))
+        assert np.allclose(w, np.where(swinging, ramp, 1.0), rtol=0.0, atol=1e-12)
+    grf[1] = np.nan
+    w = contact_weights(grf, np.array([True, True, False, False]), (50.0, 150.0))
+    assert np.isnan(w[1]) and w[2] == w[3] == 1.0
+
+
 # -- the simulated HyQ -------------------------------------------------------------------------------------
 WRENCH = (
     '[{type = "wrench", point_in_base = [-0.6, 0.0, 0.08], force = [-80.0, 30.0, -60.0], torque = [0.0, 5.0, 0.0]}]'
@@ -257,3 +275,20 @@ def test_standing_hyq_estimates_a_constant_wrench_at_the_com_and_compensation_cu
     none = _stand("controller.observer.enabled=false")
     assert none.metrics["disturbance"] == {"force_rms_error_n": None, "torque_rms_error_nm": None}
     assert none.metrics["grf_tracking_rms_n"] == off.metrics["grf_tracking_rms_n"]  # the estimate unused: same run
+
+
+def test_with_external_wrench_is_dataclasses_replace() -> None:
+    """The controller's cheap copy of a state with the observer's estimate equals dataclasses.replace's, and
+    the copy stays frozen and leaves the original alone."""
+    import dataclasses
+
+    from synthetic import synthetic_state
+
+    st = synthetic_state(0.5, np.ones((4, 3)), np.zeros((4, 3)), np.full((4, 3), 200.0), np.array([0.0, 0.0, 0.6]))
+    w = np.arange(6.0)
+    a, b = st.with_external_wrench(w), dataclasses.replace(st, external_wrench=w)
+    assert type(a) is type(b)
+    assert all(getattr(a, f.name) is getattr(b, f.name) for f in dataclasses.fields(st))
+    assert st.external_wrench is None
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        a.t = 1.0  # type: ignore[misc]

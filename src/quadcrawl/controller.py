@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -107,6 +106,7 @@ class Controller:
         self.estimator = StateEstimator(robot, p.contact_threshold_n)
         self.observer = DisturbanceObserver(robot, p.observer) if p.observer.enabled else None
         self._q_lower, self._q_upper = np.asarray(robot.joint_lower), np.asarray(robot.joint_upper)
+        self._limits_list = (self._q_lower.tolist(), self._q_upper.tolist())  # the same, as plain floats
         data = robot.model.createData()
         q0 = robot.q_pin(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), self.posture)
         pin.ccrba(robot.model, data, q0, np.zeros(robot.nv))
@@ -184,7 +184,7 @@ class Controller:
         if self.sensor_check.twist_bad and self.plan is not None:
             st = stance_leg_velocity(st, self.plan.stance & (self.plan.load_scale > 0.5))
         if self.observer is not None:
-            st = replace(st, external_wrench=self._observe(s, st))
+            st = st.with_external_wrench(self._observe(s, st))
         if not self._started:
             self.planner.reset(st.com, matrix_to_rpy(st.R_WB)[2], st.feet_pos)
             self._started = True
@@ -287,19 +287,30 @@ class Controller:
         obs, p = self.observer, self.params.observer
         if self.sensor_check.bad_signals:  # readings replaced by the checks: the momentum is not measured now
             return obs.hold().copy()
-        if st.shin_points is not None and not np.isnan(st.shin_points[:, 0]).all():
+        if st.shin_points is not None and any(x == x for x in st.shin_points[:, 0].tolist()):  # a row not NaN
             return obs.hold().copy()  # a shin's load is not in the torque-based GRFs: hold the estimate
         if self.plan is None:
             weights = None
         else:
             weights = contact_weights(st.grf, ~self.plan.stance, p.swing_force_ramp_n)
         if st.J is not None and s.foot_force_in_world is None:  # torque-based GRFs: a joint stop's torque is unseen
-            margin = p.joint_limit_margin_rad
-            at_limit = ((st.q <= self._q_lower + margin) | (st.q >= self._q_upper - margin)).reshape(4, 3).any(axis=1)
-            if (at_limit & (weights > 0.0 if weights is not None else True)).any():
+            if self._loaded_leg_at_limit(st.q, weights, p.joint_limit_margin_rad):
                 return obs.hold().copy()
         h = obs.momentum(s.base_quat_xyzw, st.q, s.base_linvel_in_base, s.base_angvel_in_base, st.qd)
         return obs.update(s.t, h, st.com, st.feet_pos, st.grf, weights, st.R_WB, st.omega).copy()
+
+    def _loaded_leg_at_limit(self, q: np.ndarray, weights: np.ndarray | None, margin: float) -> bool:
+        """Whether a leg whose force counts (weight > 0; every leg without weights) has a joint within
+        ``margin`` [rad] of a limit, on plain floats for the twelve joints (a NaN joint is at no limit)."""
+        lo, hi = self._limits_list
+        qs = q.tolist()
+        w = weights.tolist() if weights is not None else [1.0] * 4
+        for leg in range(4):
+            if w[leg] > 0.0:
+                for j in range(3 * leg, 3 * leg + 3):
+                    if qs[j] <= lo[j] + margin or qs[j] >= hi[j] - margin:
+                        return True
+        return False
 
     def _loaded_shins(self, st: RobotState, plan: PlannerOutput) -> np.ndarray:
         """Legs whose shin touches something and may carry load (Section V-D); counts new shin contacts."""

@@ -162,6 +162,15 @@ class RobotState:
         """CoM offset from the base origin (3,) [m], base frame."""
         return self.R_WB.T @ (self.com - self.base_pos)
 
+    def with_external_wrench(self, wrench: np.ndarray | None) -> RobotState:
+        """This state with the observer's estimate ``wrench`` (6,): ``dataclasses.replace(self,
+        external_wrench=wrench)`` at a tenth of its cost (every trunk tick makes one; the class has no
+        ``__post_init__`` to run)."""
+        new = object.__new__(RobotState)
+        new.__dict__.update(self.__dict__)
+        new.__dict__["external_wrench"] = wrench
+        return new
+
 
 @dataclass
 class TrunkReference:

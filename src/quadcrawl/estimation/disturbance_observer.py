@@ -56,18 +56,24 @@ def known_wrench(
     grf: np.ndarray,
     weights: np.ndarray | None = None,
 ) -> np.ndarray:
-    """W_known of eq. (32) (6,): [m g + sum w_i f_i ; sum w_i (x_fi - x_com) x f_i] [N, N m], world axes.
+    """W_known of eq. (32) (6,): [m g + sum w_i f_i ;  sum w_i (x_fi - x_com) x f_i] [N, N m], world axes.
 
     ``gravity`` (3,) [m/s^2], ``com`` (3,), ``feet_pos`` (n, 3) [m], ``grf`` (n, 3) [N] the forces on the
     feet, ``weights`` (n,) in [0, 1] per foot (None: all 1)."""
-    f = np.asarray(grf, dtype=float)
+    # plain floats for the few feet (numpy's per-call cost dominates arrays this small); the sums run foot
+    # after foot, as numpy's sum over the feet axis does
+    forces = np.asarray(grf, dtype=float).tolist()
     if weights is not None:
-        f = f * np.asarray(weights, dtype=float)[:, None]
-    r = np.asarray(feet_pos, dtype=float) - np.asarray(com, dtype=float)
-    w = np.empty(6)
-    w[:3] = mass * np.asarray(gravity, dtype=float) + f.sum(axis=0)
-    w[3:] = cross(r, f).sum(axis=0)  # the same products as np.cross, without its overhead
-    return w
+        ws = np.asarray(weights, dtype=float).tolist()
+        forces = [[w * x, w * y, w * z] for w, (x, y, z) in zip(ws, forces, strict=True)]
+    cx, cy, cz = np.asarray(com, dtype=float).tolist()
+    sfx = sfy = sfz = stx = sty = stz = 0.0
+    for (px, py, pz), (fx, fy, fz) in zip(np.asarray(feet_pos, dtype=float).tolist(), forces, strict=True):
+        rx, ry, rz = px - cx, py - cy, pz - cz
+        sfx, sfy, sfz = sfx + fx, sfy + fy, sfz + fz
+        stx, sty, stz = stx + (ry * fz - rz * fy), sty + (rz * fx - rx * fz), stz + (rx * fy - ry * fx)
+    gx, gy, gz = np.asarray(gravity, dtype=float).tolist()
+    return np.array([mass * gx + sfx, mass * gy + sfy, mass * gz + sfz, stx, sty, stz])
 
 
 def contact_weights(grf: np.ndarray, swinging: np.ndarray, ramp_n: tuple[float, float]) -> np.ndarray:
@@ -79,11 +85,15 @@ def contact_weights(grf: np.ndarray, swinging: np.ndarray, ramp_n: tuple[float, 
     its size, 0 below ``ramp_n[0]`` rising linearly to 1 at ``ramp_n[1]`` [N]: so a foot that touches down
     before the planner has noticed, or hits a riser (a force across the terrain normal), adds its force without
     a jump, and an airborne leg none."""
-    f = np.asarray(grf, dtype=float)
-    size = np.sqrt(np.einsum("ij,ij->i", f, f))
     lo, hi = ramp_n
-    ramp = np.clip((size - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
-    return np.where(np.asarray(swinging, dtype=bool), ramp, 1.0)
+    span = max(hi - lo, 1e-9)
+    # Plain floats for the four legs. |f|^2 summed as (x^2 + z^2) + y^2, the order of numpy's einsum that this
+    # replaces (the same weights, bit for bit); min/max keep a NaN force's NaN, as np.clip does.
+    out = []
+    forces = np.asarray(grf, dtype=float).tolist()
+    for swings, (x, y, z) in zip(np.asarray(swinging, dtype=bool).tolist(), forces, strict=True):
+        out.append(min(max((math.sqrt((x * x + z * z) + y * y) - lo) / span, 0.0), 1.0) if swings else 1.0)
+    return np.array(out)
 
 
 class WrenchObserver:
@@ -148,7 +158,7 @@ class WrenchObserver:
         else:
             rate = np.asarray(w_known, dtype=float)
             h_m = np.asarray(h, dtype=float)
-        if not (np.all(np.isfinite(h_m)) and np.all(np.isfinite(rate)) and math.isfinite(t)):
+        if not (np.isfinite(h_m).all() and np.isfinite(rate).all() and math.isfinite(t)):
             self._rate_prev = None  # restart the integration at the next good tick
             return self.wrench
         if self._h_hat is None or self._rate_prev is None or self._t is None or not t > self._t:
@@ -202,8 +212,7 @@ class DisturbanceObserver:
         v[:3] = base_linvel_in_base
         v[3:6] = base_angvel_in_base
         v[rb.v_sel] = joint_vel
-        hg = pin.computeCentroidalMomentum(rb.model, self.data, q, v)
-        return np.concatenate((hg.linear, hg.angular))
+        return pin.computeCentroidalMomentum(rb.model, self.data, q, v).vector.copy()  # [linear ; angular]
 
     def update(
         self,
