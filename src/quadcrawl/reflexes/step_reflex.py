@@ -7,6 +7,16 @@ inside a cone of half-angle ``cone_deg`` around the swing frame's backward axis 
 swing), and the foot lags its reference by more than ``lag_m`` along the swing X axis (so the leg's own
 acceleration, which also shows in the torque-based GRF estimate, is not taken for an impact).
 
+Held foot (ours, the paper has none): a foot caught on a riser's face while it rises is held there by friction,
+and the force on it is then mostly *vertical* (it opposes the rise), outside Fig. 13's cone about the swing's
+backward axis; the foot may even be ahead of its reference along that axis (a swing frame tilted to the step
+first moves the reference back). Measured on a degraded-map flight (stairs course 7, t = 18.2 s): a front foot
+4 cm before a riser, 0.14 s into a 2 m/s rise, 9 cm under its reference and 3 cm ahead of it, with 775 N on
+it, 43 deg from the backward axis and 21 deg from the reference's backward motion; it stayed wedged 0.4 s and
+the trunk slid back down the flight. With ``held_reflex`` the same test is also made about the reference's
+own motion (:func:`held_foot`): in swing-up, a force over the threshold within the cone about -v_ref, the
+foot stopped (or thrown off) and lagging by more than ``lag_m`` along v_ref starts the same reflex.
+
 Missed reflex (V-C): an impact detected in swing-down does not trigger the reflex then; it is scheduled for
 the beginning of that leg's next swing, which then starts with the retraction (r_x = 0: straight up by r_z).
 The reflex's own motion (:class:`~quadcrawl.planning.swing.StepReflexTrajectory`) is the planner's.
@@ -28,7 +38,7 @@ import numpy as np
 
 from quadcrawl.config import StepReflexParams
 
-__all__ = ["StepReflex", "TrunkLift", "frontal_impact", "retraction_angle"]
+__all__ = ["StepReflex", "TrunkLift", "frontal_impact", "held_foot", "retraction_angle"]
 
 log = logging.getLogger(__name__)
 
@@ -54,22 +64,58 @@ def frontal_impact(
     its reference: measured on the 22 deg ramp, 60-100 N backwards with 3-6 cm of lag, while the foot flew
     at 0.6-1.1 times its reference's speed, 7-10 cm clear of the ground. A foot held by a riser moved at
     0.07-0.16 times its reference's speed; one that bounced off a riser's face, 5 times (stairs-blind)."""
+    return _held_along(grf, R_WS[:, 0], foot_pos, foot_ref, threshold_n, cone_deg, lag_m, foot_vel, foot_ref_vel)
+
+
+def held_foot(
+    grf: np.ndarray,
+    foot_pos: np.ndarray,
+    foot_ref: np.ndarray,
+    foot_vel: np.ndarray,
+    foot_ref_vel: np.ndarray,
+    threshold_n: float,
+    cone_deg: float,
+    lag_m: float,
+) -> bool:
+    """Whether the swing foot is held by something against its reference's motion (ours, module docstring):
+    :func:`frontal_impact`'s test with the swing's X axis replaced by the reference's direction of motion
+    v_ref / |v_ref| (a rise along a riser's face, held there by friction: the force is then mostly vertical).
+    grf (3,) [N], the foot's and its reference's positions (3,) [m] and velocities (3,) [m/s] (world)."""
+    ref_vel = np.asarray(foot_ref_vel, dtype=float)
+    speed = float(np.linalg.norm(ref_vel))
+    if speed < 0.2:  # a reference that barely moves holds nothing back
+        return False
+    return _held_along(grf, ref_vel / speed, foot_pos, foot_ref, threshold_n, cone_deg, lag_m, foot_vel, ref_vel)
+
+
+def _held_along(
+    grf: np.ndarray,
+    axis: np.ndarray,
+    foot_pos: np.ndarray,
+    foot_ref: np.ndarray,
+    threshold_n: float,
+    cone_deg: float,
+    lag_m: float,
+    foot_vel: np.ndarray | None,
+    foot_ref_vel: np.ndarray | None,
+) -> bool:
+    """The impact test about a unit ``axis`` (3,) the foot should move along: the force within ``cone_deg``
+    of -axis, the foot held back (with the velocities) and lagging its reference by ``lag_m`` along it."""
     mag = float(np.linalg.norm(grf))  # the force first: on most swing ticks it rejects alone
     if mag < threshold_n:
         return False
-    backward = -R_WS[:, 0]
-    if float(backward @ grf) < mag * np.cos(np.deg2rad(cone_deg)):
+    if float(-axis @ grf) < mag * np.cos(np.deg2rad(cone_deg)):
         return False
     if foot_vel is not None and foot_ref_vel is not None:
-        v_ref = float(R_WS[:, 0] @ foot_ref_vel)
-        if v_ref < 0.2 or float(R_WS[:, 0] @ foot_vel) > 0.3 * v_ref:
+        v_ref = float(axis @ foot_ref_vel)
+        if v_ref < 0.2 or float(axis @ foot_vel) > 0.3 * v_ref:
             return False
         speed_ref = float(np.linalg.norm(foot_ref_vel))
         stopped = float(np.linalg.norm(foot_vel)) < 0.5 * speed_ref
         thrown_off = float(np.linalg.norm(np.asarray(foot_vel) - foot_ref_vel)) > speed_ref
         if not (stopped or thrown_off):
             return False
-    lag = float(R_WS[:, 0] @ (foot_ref - foot_pos))
+    lag = float(axis @ (foot_ref - foot_pos))
     return lag > lag_m
 
 
@@ -114,6 +160,8 @@ class StepReflex:
         # (a riser hit: half the cone) counts as a missed reflex there.
         cone = p.cone_deg if swing_up else 0.5 * p.cone_deg
         hit = frontal_impact(grf, R_WS, foot_pos, foot_ref, p.threshold_n, cone, p.lag_m, foot_vel, foot_ref_vel)
+        if not hit and swing_up and p.held_reflex:  # a foot held on a riser's face while it rises (ours)
+            hit = held_foot(grf, foot_pos, foot_ref, foot_vel, foot_ref_vel, p.threshold_n, p.cone_deg, p.lag_m)
         if hit and not swing_up:
             if not self.pending[leg]:
                 log.debug("missed step reflex on leg %d: scheduled for its next swing", leg)
