@@ -109,3 +109,26 @@ def test_map_view_names_its_use():
     assert MapView(m, "z_only").use == "z_only" and MapView(m, "full").height_map is m
     with pytest.raises(ValueError, match="MapView.use"):
         MapView(m, "blind")  # blind is no MapView at all (None)
+
+
+def test_filled_takes_the_median_of_level_neighbours_and_leaves_risers_and_gaps_unknown():
+    h = np.zeros((9, 9))
+    h[:, 5:] = 0.15  # a riser between columns 4 and 5
+    h[1, 1] = 0.01  # a centimetre's roughness on the lower tread
+    h[2, 2] = np.nan  # on the lower tread: 8 level neighbours
+    h[2, 4] = np.nan  # by the riser: neighbours at two levels
+    h[5:8, 1:4] = np.nan  # a 3 x 3 gap: its middle has no known neighbour, its corners 5
+    h[0, 8] = np.nan  # a corner cell of the grid: 3 neighbours only
+    m = HeightMap(0.04, np.zeros(2), h)
+    f = m.filled(flat_m=0.03)
+    assert f.heights[2, 2] == 0.0  # the median of seven zeros and one centimetre
+    assert np.isnan(f.heights[2, 4])  # a riser's cell is not guessed
+    assert np.isnan(f.heights[0, 8])  # too few neighbours
+    assert np.isnan(f.heights[6, 2]) and np.isnan(f.heights[5, 2])  # inside the gap (0 and 3 known neighbours)
+    assert f.heights[5, 1] == 0.0  # the gap's corner: 5 known neighbours, level
+    assert f.heights[1, 1] == 0.01 and np.isnan(m.heights[2, 2])  # known cells unchanged; the map itself too
+    rough = h.copy()
+    rough[1, 2] = 0.05  # a neighbour 5 cm up: not level within 3 cm
+    assert np.isnan(HeightMap(0.04, np.zeros(2), rough).filled(0.03).heights[2, 2])
+    full = HeightMap(0.04, np.zeros(2), np.zeros((3, 3)))
+    assert full.filled(0.03) is full  # nothing to fill: the same map

@@ -231,3 +231,17 @@ def test_the_controller_hands_auto_the_registered_map_and_vision_the_map_as_deli
     assert view.use == "full" and view.height_map.height(0.0, 0.0) == pytest.approx(0.0)
     fresh = build_controller(perception_mode="auto", robot=vision.robot)
     assert fresh._map_view(m) is None  # not checked against the feet yet: blind
+
+
+def test_auto_fills_dropped_cells_on_level_ground_and_pure_registration_keeps_the_rest():
+    q = checked()
+    rng = np.random.default_rng(3)
+    m = flat(0.0)
+    h = np.where(rng.random(m.heights.shape) < 0.2, np.nan, m.heights)  # 20 % dropout on flat ground
+    dropped = m.with_heights(h)
+    used = q.registered(dropped)
+    assert np.isnan(dropped.heights).mean() > 0.15
+    assert np.isnan(used.heights[1:-1, 1:-1]).mean() < 0.025  # those with fewer than 5 known neighbours stay unknown
+    assert q.registered(dropped) is used  # cached per map
+    off = MapQuality(PerceptionQualityParams(fill_dropouts=False))
+    assert off.registered(dropped) is dropped

@@ -16,7 +16,7 @@ from quadcrawl.planning.crawl import CrawlPlanner
 from quadcrawl.planning.state_machine import Phase
 from quadcrawl.planning.swing import StepReflexTrajectory
 from quadcrawl.reflexes.slip import estimate_friction, slipping
-from quadcrawl.reflexes.step_reflex import TrunkLift, frontal_impact, retraction_angle
+from quadcrawl.reflexes.step_reflex import StepReflex, TrunkLift, frontal_impact, held_foot, retraction_angle
 from synthetic import synthetic_state
 
 R_FLAT = np.eye(3)  # swing frame = world on flat ground, walking along +x
@@ -76,6 +76,61 @@ def test_frontal_impact_follows_the_swing_plane_sideways() -> None:
     R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # swing X axis = world +y
     assert _impact([0.0, -120.0, 0.0], [0, 0.10, 0], [0, 0.15, 0], R=R)
     assert not _impact([-120.0, 0.0, 0.0], [0, 0.10, 0], [0, 0.15, 0], R=R)
+
+
+# Measured on a degraded-map flight (stairs course 7, t = 18.2 s, before the held reflex): a front foot 4 cm before a
+# riser, 0.14 s into a fast rise in a swing frame tilted 18 deg up the flight; the foot is stopped on the riser's face,
+# 9.5 cm under its reference and 6 cm *ahead* of it (the tilted frame moved the reference back), 775 N mostly down on it.
+HELD = dict(
+    grf=np.array([-382.0, 145.0, -659.0]),
+    foot_pos=np.array([1.598, 0.334, 0.252]),
+    foot_ref=np.array([1.537, 0.328, 0.347]),
+    foot_vel=np.array([0.05, 0.0, 0.05]),
+    foot_ref_vel=np.array([-0.1, 0.0, 1.9]),
+)
+R_UP_FLIGHT = np.column_stack(
+    [[0.951, 0.015, 0.310], np.cross([-0.310, 0.0, 0.951], [0.951, 0.015, 0.310]), [-0.310, 0.0, 0.951]]
+)
+
+
+def test_a_foot_held_on_a_risers_face_is_no_frontal_impact_but_a_held_foot() -> None:
+    h = HELD
+    args = (h["grf"], R_UP_FLIGHT, h["foot_pos"], h["foot_ref"], 60.0, 60.0, 0.03, h["foot_vel"], h["foot_ref_vel"])
+    assert not frontal_impact(*args)  # ahead of its reference along the swing X axis: Fig. 13's test misses it
+    held = (h["grf"], h["foot_pos"], h["foot_ref"], h["foot_vel"], h["foot_ref_vel"], 60.0, 60.0, 0.03)
+    assert held_foot(*held)
+    # the reflex starts in swing-up with held_reflex (the default), not without it, nor in swing-down
+    call = (h["grf"], R_UP_FLIGHT, h["foot_pos"], h["foot_ref"], h["foot_vel"], h["foot_ref_vel"])
+    assert StepReflex(StepReflexParams()).check(0, True, *call)
+    assert not StepReflex(StepReflexParams(held_reflex=False)).check(0, True, *call)
+    down = StepReflex(StepReflexParams())
+    assert not down.check(0, False, *call) and not down.pending[0]
+
+
+@pytest.mark.parametrize(
+    ("change", "why"),
+    [
+        (dict(foot_vel=np.array([-0.1, 0.0, 1.6])), "the foot rises with its reference: a free leg"),
+        (dict(foot_ref_vel=np.array([0.0, 0.0, 0.1])), "the reference barely moves"),
+        (dict(grf=np.array([-30.0, 0.0, -40.0])), "under the force threshold"),
+        (dict(grf=np.array([-300.0, 0.0, 100.0])), "a force that does not oppose the rise"),
+        (dict(foot_ref=np.array([1.598, 0.334, 0.27])), "the foot 2 cm under its reference: within the lag"),
+        # the 22 deg ramp's free hind leg (test_frontal_impact_rejects): its inertia, 66 N, while it flies
+        (
+            dict(
+                grf=np.array([-64.0, -4.0, -16.0]),
+                foot_pos=np.array([0.25, 0.3, 0.067]),
+                foot_ref=np.array([0.297, 0.3, 0.066]),
+                foot_vel=np.array([-0.22, -0.12, 2.02]),
+                foot_ref_vel=np.array([1.04, 0.11, 1.84]),
+            ),
+            "a free leg's inertia",
+        ),
+    ],
+)
+def test_held_foot_rejects(change, why) -> None:
+    h = {**HELD, **change}
+    assert not held_foot(h["grf"], h["foot_pos"], h["foot_ref"], h["foot_vel"], h["foot_ref_vel"], 60.0, 60.0, 0.03), why
 
 
 def test_retraction_angle_closed_form() -> None:

@@ -348,7 +348,9 @@ class PerceptionQualityParams(Schema, path="controller.perception_quality"):
     ``initial_use`` (blind). With ``register_vertically`` (more
     than the paper) auto shifts the map by the measured bias before using it, so a constant offset or a
     vertical drift is corrected rather than thrown away; the bias then picks no layer (without it, |bias|
-    does, at the touchdown thresholds). Pure vision is never corrected. A map older than its latency and a
+    does, at the touchdown thresholds). With ``fill_dropouts`` the map auto uses has its isolated unknown cells
+on level ground filled with their neighbours' median (a dropped cell under a foothold sent it to the blind rule
+mid-flight). Pure vision is never corrected. A map older than its latency and a
     scan period plus ``map_timeout_s`` is stale and not used (blind), whatever the mode.
 
     The touchdown thresholds come from runs with a perfect map: the residuals' RMS over the run was 1.0 cm on
@@ -379,6 +381,12 @@ class PerceptionQualityParams(Schema, path="controller.perception_quality"):
     noise_blind_above_m: float = param(0.014, unit="m", gt=0.0, doc="map noise above which auto drops to blind")
     noise_hysteresis_m: float = param(0.004, unit="m", ge=0.0, doc="how far below a noise threshold to go back up")
     register_vertically: bool = param(True, doc="auto shifts the map by its measured bias (ours; vision never)")
+    fill_dropouts: bool = param(
+        True, doc="ours: auto fills an unknown cell whose known neighbours (5 of 8 at least) are level (vision never)"
+    )
+    fill_flat_m: float = param(
+        0.03, unit="m", gt=0.0, doc="the spread of the neighbours' heights within which fill_dropouts fills a cell"
+    )
     map_timeout_s: float = param(
         0.5, unit="s", gt=0.0, doc="a map older than its latency and a scan period plus this is stale (blind)"
     )

@@ -83,6 +83,35 @@ class HeightMap:
         """The same grid with other heights (and optionally another time)."""
         return HeightMap(self.resolution, self.origin, heights, self.t if t is None else t)
 
+    def filled(self, flat_m: float, min_neighbours: int = 5) -> HeightMap:
+        """The map with its isolated unknown cells filled (ours): a NaN cell with at least ``min_neighbours``
+        of its 8 neighbours known, all within ``flat_m`` [m] of each other (level ground around it), takes
+        their median. A cell by a riser (neighbours at two levels) or inside a larger gap stays unknown. The
+        same map when nothing is filled."""
+        h = self.heights
+        missing = np.isnan(h)
+        if not missing.any():
+            return self
+        ny, nx = h.shape
+        pad = np.full((ny + 2, nx + 2), np.nan)
+        pad[1:-1, 1:-1] = h
+        iy, ix = np.nonzero(missing)
+        nb = np.stack(
+            [pad[iy + 1 + dy, ix + 1 + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx], axis=1
+        )  # (k, 8)
+        known = np.isfinite(nb)
+        count = known.sum(axis=1)
+        ok = count >= min_neighbours
+        if not ok.any():
+            return self
+        nb, iy, ix = nb[ok], iy[ok], ix[ok]
+        level = (np.nanmax(nb, axis=1) - np.nanmin(nb, axis=1)) <= flat_m
+        if not level.any():
+            return self
+        out = np.array(h)
+        out[iy[level], ix[level]] = np.nanmedian(nb[level], axis=1)
+        return self.with_heights(out)
+
     # ---- geometry -----------------------------------------------------------------------------------------
     @property
     def shape(self) -> tuple[int, int]:

@@ -23,7 +23,9 @@ Two checks (ours, more than the paper):
 
 With ``register_vertically`` the map auto uses is shifted by the measured bias (:meth:`MapQuality.registered`):
 a vertical offset or drift is corrected instead of thrown away. Pure vision never is (a bad map must show
-that it fails, the paper's point). Each measure picks a layer through thresholds with hysteresis
+that it fails, the paper's point). A dropped cell on level ground (its neighbours known and level) is
+filled with its neighbours' median in the map auto uses (``fill_dropouts``): a foothold or a clearance slice on
+a dropped cell otherwise falls back to the blind rule in the middle of a flight. Each measure picks a layer through thresholds with hysteresis
 (:meth:`MapQuality.layer_for`); the least of them is the use. Before ``min_scans`` maps have been checked the
 use is ``initial_use`` (blind), and until ``min_noise_samples`` differences have measured the noise: the map
 is not trusted before the feet have seen it. Parameters:
@@ -102,14 +104,19 @@ class MapQuality:
         return self.bias_m
 
     def registered(self, height_map: HeightMap) -> HeightMap:
-        """``height_map`` less :attr:`correction_m` (the same map when there is none), cached per map."""
+        """The map auto uses: ``height_map`` less :attr:`correction_m`, with ``fill_dropouts`` its isolated
+        unknown cells on level ground filled (:meth:`HeightMap.filled`, at ``fill_flat_m``); the same map when
+        neither changes it; cached per map."""
         dz = self.correction_m
-        if dz == 0.0:
+        fill = self.params.fill_dropouts
+        if dz == 0.0 and not fill:
             return height_map
         c = self._registered
         if c is not None and c[0] is height_map and c[1] == dz:
             return c[2]
-        out = height_map.with_heights(height_map.heights - dz)
+        out = height_map.filled(self.params.fill_flat_m) if fill else height_map
+        if dz != 0.0:
+            out = out.with_heights(out.heights - dz)
         self._registered = (height_map, dz, out)
         return out
 
