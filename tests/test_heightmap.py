@@ -132,3 +132,28 @@ def test_filled_takes_the_median_of_level_neighbours_and_leaves_risers_and_gaps_
     assert np.isnan(HeightMap(0.04, np.zeros(2), rough).filled(0.03).heights[2, 2])
     full = HeightMap(0.04, np.zeros(2), np.zeros((3, 3)))
     assert full.filled(0.03) is full  # nothing to fill: the same map
+
+
+def test_median_filtered_keeps_a_steps_edge_and_shrinks_white_noise():
+    h = np.zeros((7, 8))
+    h[:, 4:] = 0.15  # a riser between columns 3 and 4
+    h[3, 2] = 0.08  # a one-cell spike: taken away
+    h[0, 0] = np.nan
+    m = HeightMap(0.04, np.zeros(2), h)
+    f = m.median_filtered()
+    np.testing.assert_array_equal(f.heights[:, :4], 0.0)  # the edge stays between columns 3 and 4
+    np.testing.assert_array_equal(f.heights[:, 4:], 0.15)
+    np.testing.assert_array_equal(m.median_at(np.array([[0.08, 0.12], [0.16, 0.0], [9.0, 9.0]]))[:2], [0.0, 0.15])
+    assert np.isnan(m.median_at(np.array([[9.0, 9.0]]))[0])
+    rng = np.random.default_rng(0)
+    noisy = HeightMap(0.04, np.zeros(2), rng.normal(0.0, 0.02, (60, 60)))
+    inner = noisy.median_filtered().heights[1:-1, 1:-1]
+    # the median of n Gaussian samples: ~sqrt(pi / (2 n)) of their spread, 0.42 for 9, 0.25 for 25
+    assert np.std(inner) == pytest.approx(0.42 * 0.02, rel=0.1)
+    assert np.std(noisy.median_filtered(2).heights[2:-2, 2:-2]) == pytest.approx(0.25 * 0.02, rel=0.1)
+    np.testing.assert_allclose(noisy.median_at(np.array([[0.4, 0.4]])), noisy.median_filtered().height(0.4, 0.4))
+    np.testing.assert_allclose(noisy.median_at(np.array([[0.4, 0.4]]), 2), noisy.median_filtered(2).height(0.4, 0.4))
+    assert m.median_filtered(0) is m
+    # the 5 x 5 median keeps the edge too, and the cell by the unknown corner is its known cells' median
+    np.testing.assert_array_equal(m.median_filtered(2).heights[:, :4], 0.0)
+    np.testing.assert_array_equal(m.median_filtered(2).heights[:, 4:], 0.15)

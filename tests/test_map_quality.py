@@ -129,7 +129,7 @@ def test_a_drift_is_followed_scan_by_scan_and_detected_after_k_steps_without_reg
 @pytest.mark.parametrize(("std", "use"), [(0.003, "full"), (0.014, "z_only"), (0.03, "blind")])
 def test_noise_is_a_spread_measured_by_the_static_stance_feet(std, use):
     rng = np.random.default_rng(1)
-    q = MapQuality(PerceptionQualityParams(noise_z_only_above_m=0.01, noise_blind_above_m=0.02))
+    q = MapQuality(PerceptionQualityParams(noise_z_only_above_m=0.01, noise_blind_above_m=0.02, denoise_above_m=None))
     for _ in range(40):
         q.check_scan(noisy(0.03, std, rng), FEET)  # and a 3 cm offset: a bias, not a spread
     assert q.noise_m == pytest.approx(std, rel=0.35)
@@ -245,3 +245,28 @@ def test_auto_fills_dropped_cells_on_level_ground_and_pure_registration_keeps_th
     assert q.registered(dropped) is used  # cached per map
     off = MapQuality(PerceptionQualityParams(fill_dropouts=False))
     assert off.registered(dropped) is dropped
+
+
+@pytest.mark.parametrize(("std", "use"), [(0.02, "full"), (0.06, "blind")])
+def test_a_noisy_map_is_used_as_its_median_whose_own_noise_picks_the_layer(std, use):
+    """2 cm of white noise: blind on the raw map's noise (above 1.4 cm), full on its 5 x 5 median's (the median of
+    25 Gaussian samples has ~0.25 of their spread: ~0.53 cm measured, under 1 cm); 6 cm: still blind (over 1.4 cm)."""
+    rng = np.random.default_rng(2)
+    q, raw = MapQuality(), MapQuality(PerceptionQualityParams(denoise_above_m=None))
+    for _ in range(40):
+        m = noisy(0.0, std, rng)
+        q.check_scan(m, FEET)
+        raw.check_scan(m, FEET)
+    assert q.noise_m == pytest.approx(std, rel=0.35) and q.denoising
+    assert q.noise_median_m == pytest.approx(0.25 * std, rel=0.35)
+    assert q.use == use and raw.use == "blind"
+    used = q.registered(m)
+    assert np.nanstd(used.heights) < 0.4 * std  # the map handed on is the median one
+    assert raw.registered(m).heights.std() == pytest.approx(m.heights.std())
+
+
+def test_a_clean_map_is_not_median_filtered():
+    q = checked(PerceptionQualityParams(), scans=30)
+    assert q.noise_m == 0.0 and not q.denoising
+    m = flat(0.0)
+    assert q.registered(m) is m

@@ -78,9 +78,10 @@ def test_frontal_impact_follows_the_swing_plane_sideways() -> None:
     assert not _impact([-120.0, 0.0, 0.0], [0, 0.10, 0], [0, 0.15, 0], R=R)
 
 
-# Measured on a degraded-map flight (stairs course 7, t = 18.2 s, before the held reflex): a front foot 4 cm before a
-# riser, 0.14 s into a fast rise in a swing frame tilted 18 deg up the flight; the foot is stopped on the riser's face,
-# 9.5 cm under its reference and 6 cm *ahead* of it (the tilted frame moved the reference back), 775 N mostly down on it.
+# Measured on a degraded-map flight (stairs course 7, t = 18.2 s, before the held reflex): a front foot 4 cm before
+# a riser, 0.14 s into a fast rise in a swing frame tilted 18 deg up the flight; the foot is stopped on the riser's
+# face, 9.5 cm under its reference and 6 cm *ahead* of it (the tilted frame moved the reference back), 775 N mostly
+# down on it. The velocities are rounded from the positions 50 ms apart.
 HELD = dict(
     grf=np.array([-382.0, 145.0, -659.0]),
     foot_pos=np.array([1.598, 0.334, 0.252]),
@@ -130,7 +131,8 @@ def test_a_foot_held_on_a_risers_face_is_no_frontal_impact_but_a_held_foot() -> 
 )
 def test_held_foot_rejects(change, why) -> None:
     h = {**HELD, **change}
-    assert not held_foot(h["grf"], h["foot_pos"], h["foot_ref"], h["foot_vel"], h["foot_ref_vel"], 60.0, 60.0, 0.03), why
+    args = (h["grf"], h["foot_pos"], h["foot_ref"], h["foot_vel"], h["foot_ref_vel"], 60.0, 60.0, 0.03)
+    assert not held_foot(*args), why
 
 
 def test_retraction_angle_closed_form() -> None:

@@ -345,13 +345,14 @@ class PerceptionQualityParams(Schema, path="controller.perception_quality"):
     (eq. 14) below the ``blind_above`` one, blind (IV-A) above; a layer is left for a better one only once the
     measure is ``hysteresis_m`` (noise: ``noise_hysteresis_m``) below the threshold. Until ``min_scans`` maps
     have been checked against the feet and ``min_noise_samples`` differences measured its noise, auto is
-    ``initial_use`` (blind). With ``register_vertically`` (more
-    than the paper) auto shifts the map by the measured bias before using it, so a constant offset or a
-    vertical drift is corrected rather than thrown away; the bias then picks no layer (without it, |bias|
-    does, at the touchdown thresholds). With ``fill_dropouts`` the map auto uses has its isolated unknown cells
-on level ground filled with their neighbours' median (a dropped cell under a foothold sent it to the blind rule
-mid-flight). Pure vision is never corrected. A map older than its latency and a
-    scan period plus ``map_timeout_s`` is stale and not used (blind), whatever the mode.
+    ``initial_use`` (blind). With ``register_vertically`` (more than the paper) auto shifts the map by the measured
+    bias before using it, so a constant offset or a vertical drift is corrected rather than thrown away; the bias
+    then picks no layer (without it, |bias| does, at the touchdown thresholds). With ``fill_dropouts`` the map auto
+    uses has its isolated unknown cells on level ground filled with their neighbours' median (a dropped cell under a
+    foothold sent it to the blind rule mid-flight), and with a measured noise above ``denoise_above_m`` it is the
+    map's median over 5 x 5 cells (``denoise_radius_cells``), whose own noise (measured at the stance feet as the
+    map's) picks the layer. Pure vision is never corrected. A map older than its latency and a scan period plus
+    ``map_timeout_s`` is stale and not used (blind), whatever the mode.
 
     The touchdown thresholds come from runs with a perfect map: the residuals' RMS over the run was 1.0 cm on
     ``template`` and 1.3 cm on ``stones``, their largest RMS over 8 touchdowns 2.6 cm and 2.35 cm (a foot on a
@@ -383,6 +384,16 @@ mid-flight). Pure vision is never corrected. A map older than its latency and a
     register_vertically: bool = param(True, doc="auto shifts the map by its measured bias (ours; vision never)")
     fill_dropouts: bool = param(
         True, doc="ours: auto fills an unknown cell whose known neighbours (5 of 8 at least) are level (vision never)"
+    )
+    denoise_above_m: float | None = param(
+        0.005,
+        unit="m",
+        gt=0.0,
+        doc="ours: a map noisier than this is used as its median (denoise_radius_cells), whose own measured noise "
+        "picks the layer (None in code: never)",
+    )
+    denoise_radius_cells: int = param(
+        2, ge=1, doc="ours: the denoised map's cell is the median of the (2 r + 1) x (2 r + 1) cells around it"
     )
     fill_flat_m: float = param(
         0.03, unit="m", gt=0.0, doc="the spread of the neighbours' heights within which fill_dropouts fills a cell"

@@ -112,6 +112,37 @@ class HeightMap:
         out[iy[level], ix[level]] = np.nanmedian(nb[level], axis=1)
         return self.with_heights(out)
 
+    def median_filtered(self, radius_cells: int = 1) -> HeightMap:
+        """The map with every cell the median of the known cells of its (2 r + 1) x (2 r + 1) neighbourhood, r =
+        ``radius_cells`` (itself included; NaN where none is known). White noise of standard deviation sigma
+        comes out at about 0.42 sigma with r = 1 (the median of 9) and 0.25 sigma with r = 2 (of 25), and a
+        straight step's edge stays where it is (a cell beside it has most of its neighbourhood on its own
+        level); a feature up to r cells wide is taken away."""
+        r = int(radius_cells)
+        h = self.heights
+        if r <= 0:
+            return self
+        ny, nx = h.shape
+        n = 2 * r + 1
+        pad = np.full((ny + 2 * r, nx + 2 * r), np.nan)
+        pad[r:-r, r:-r] = h
+        stack = np.sort(np.stack([pad[dy : dy + ny, dx : dx + nx] for dy in range(n) for dx in range(n)]), axis=0)
+        return self.with_heights(_sorted_median(stack))
+
+    def median_at(self, xy: np.ndarray, radius_cells: int = 1) -> np.ndarray:
+        """(N,) [m] at the points ``xy`` (N, 2): :meth:`median_filtered`'s value of their cells (NaN off the grid
+        or where no cell of the neighbourhood is known), without filtering the whole map."""
+        r = int(radius_cells)
+        ix, iy, inside = self.cell_index(xy)
+        out = np.full(ix.shape, np.nan)
+        ny, nx = self.shape
+        for k in np.nonzero(inside)[0]:
+            block = self.heights[max(iy[k] - r, 0) : min(iy[k] + r + 1, ny), max(ix[k] - r, 0) : min(ix[k] + r + 1, nx)]
+            known = block[np.isfinite(block)]
+            if known.size:
+                out[k] = float(np.median(known))
+        return out
+
     # ---- geometry -----------------------------------------------------------------------------------------
     @property
     def shape(self) -> tuple[int, int]:
@@ -187,3 +218,12 @@ class HeightMap:
         p1 = np.asarray(p1, dtype=float)[:2]
         s = np.linspace(0.0, 1.0, int(n))[:, None]
         return self.heights_at(p0 + s * (p1 - p0))
+
+
+def _sorted_median(stack: np.ndarray) -> np.ndarray:
+    """The median over axis 0 of ``stack`` (k, ...) sorted along it (NaN sorts last) of its known values; NaN
+    where none is known (np.nanmedian's result, several times faster)."""
+    known = np.isfinite(stack).sum(axis=0)
+    lo = np.take_along_axis(stack, np.maximum((known - 1) // 2, 0)[None], 0)[0]
+    hi = np.take_along_axis(stack, np.minimum(known // 2, stack.shape[0] - 1)[None], 0)[0]
+    return np.where(known > 0, 0.5 * (lo + hi), np.nan)

@@ -21,12 +21,17 @@ Two checks (ours, more than the paper):
   registration error shows here, where the terrain has edges, at more than one touchdown; a single foot
   come down on a step's nose is not the map's error).
 
-With ``register_vertically`` the map auto uses is shifted by the measured bias (:meth:`MapQuality.registered`):
-a vertical offset or drift is corrected instead of thrown away. Pure vision never is (a bad map must show
-that it fails, the paper's point). A dropped cell on level ground (its neighbours known and level) is
-filled with its neighbours' median in the map auto uses (``fill_dropouts``): a foothold or a clearance slice on
-a dropped cell otherwise falls back to the blind rule in the middle of a flight. Each measure picks a layer through thresholds with hysteresis
-(:meth:`MapQuality.layer_for`); the least of them is the use. Before ``min_scans`` maps have been checked the
+With ``register_vertically`` the map auto uses is shifted by the measured bias (:meth:`MapQuality.registered`): a
+vertical offset or drift is corrected instead of thrown away. Pure vision never is (a bad map must show that it
+fails, the paper's point). A dropped cell on level ground (its neighbours known and level) is filled with its
+neighbours' median in the map auto uses (``fill_dropouts``): a foothold or a clearance slice on a dropped cell
+otherwise falls back to the blind rule in the middle of a flight. A map whose measured noise is above
+``denoise_above_m`` is handed on as its median over (2 r + 1) x (2 r + 1) cells, r = ``denoise_radius_cells`` (white
+noise down to ~0.27 of itself with r = 2, a step's edge kept), and the noise that picks the layer is then the median
+map's, measured the same way at the stance feet: 1.8 cm of noise sent auto blind onto 15.7 cm stairs, where blind
+fell. Each measure picks a layer through thresholds with hysteresis (:meth:`MapQuality.layer_for`; the first pick,
+from ``initial_use``, without the hysteresis: that layer was no measure's); the least of them is the use. Before
+``min_scans`` maps have been checked the
 use is ``initial_use`` (blind), and until ``min_noise_samples`` differences have measured the noise: the map
 is not trusted before the feet have seen it. Parameters:
 :class:`~quadcrawl.config.PerceptionQualityParams`.
@@ -68,15 +73,18 @@ class MapQuality:
         self._window: deque[float] = deque(maxlen=p.window_touchdowns)
         self._scan_residuals: deque[list[float]] = deque(maxlen=p.bias_scans)
         self._diffs: deque[float] = deque(maxlen=p.noise_window)
-        self._last_feet: dict[int, tuple[float, float, float]] = {}  # leg -> (x, y, r) at the last scan
+        self._diffs_median: deque[float] = deque(maxlen=p.noise_window)  # the same on the median map (denoising)
+        self._last_feet: dict[int, tuple[float, float, float, float]] = {}  # leg -> (x, y, r, r_median), last scan
         self.residuals: list[float] = []
         self.use = p.initial_use
+        self._decided = False  # whether the measures have picked a layer yet (the first pick has no hysteresis)
         self.switches = 0
         self.missed = 0  # touchdowns where the map had no height (NaN cell or off the map)
         self.scans_checked = 0
         self.bias_m: float | None = None
         self.noise_m: float | None = None
-        self._registered: tuple[HeightMap, float, HeightMap] | None = None  # (map, shift, shifted map)
+        self.noise_median_m: float | None = None  # the median map's (what denoising hands on)
+        self._registered: tuple[HeightMap, float, bool, HeightMap] | None = None  # (map, shift, denoised, out)
 
     @property
     def rms_recent_m(self) -> float | None:
@@ -103,21 +111,31 @@ class MapQuality:
             return 0.0
         return self.bias_m
 
+    @property
+    def denoising(self) -> bool:
+        """Whether the map auto uses is the median of the delivered one (over ``denoise_radius_cells``): its
+        measured noise is above ``denoise_above_m``."""
+        d = self.params.denoise_above_m
+        return d is not None and self.noise_m is not None and self.noise_m > d
+
     def registered(self, height_map: HeightMap) -> HeightMap:
-        """The map auto uses: ``height_map`` less :attr:`correction_m`, with ``fill_dropouts`` its isolated
-        unknown cells on level ground filled (:meth:`HeightMap.filled`, at ``fill_flat_m``); the same map when
-        neither changes it; cached per map."""
+        """The map auto uses: ``height_map`` with ``fill_dropouts`` its isolated unknown cells on level ground
+        filled (:meth:`HeightMap.filled`, at ``fill_flat_m``), while :attr:`denoising` its median
+        (:meth:`HeightMap.median_filtered`, over ``denoise_radius_cells``), less :attr:`correction_m`; the same
+        map when none of these changes it; cached per map."""
         dz = self.correction_m
-        fill = self.params.fill_dropouts
-        if dz == 0.0 and not fill:
+        fill, denoise = self.params.fill_dropouts, self.denoising
+        if dz == 0.0 and not fill and not denoise:
             return height_map
         c = self._registered
-        if c is not None and c[0] is height_map and c[1] == dz:
-            return c[2]
+        if c is not None and c[0] is height_map and c[1] == dz and c[2] == denoise:
+            return c[3]
         out = height_map.filled(self.params.fill_flat_m) if fill else height_map
+        if denoise:
+            out = out.median_filtered(self.params.denoise_radius_cells)
         if dz != 0.0:
             out = out.with_heights(out.heights - dz)
-        self._registered = (height_map, dz, out)
+        self._registered = (height_map, dz, denoise, out)
         return out
 
     def residual(self, height_map: HeightMap, ground_point_in_world) -> float:
@@ -132,15 +150,19 @@ class MapQuality:
         p = self.params
         res = height_map.resolution
         found: dict[int, tuple[float, float, float]] = {}
+        denoise, cells = p.denoise_above_m is not None, p.denoise_radius_cells
         for leg, point in stance_ground_points.items():
             r = self.residual(height_map, point)
             if not math.isfinite(r):
                 continue
             x, y = float(point[0]), float(point[1])
-            found[leg] = (x, y, r)
+            r_med = float(height_map.median_at(np.array([[x, y]]), cells)[0]) - float(point[2]) if denoise else math.nan
+            found[leg] = (x, y, r, r_med)
             last = self._last_feet.get(leg)
             if last is not None and math.hypot(x - last[0], y - last[1]) < 0.5 * res:
                 self._diffs.append(r - last[2])
+                if math.isfinite(r_med) and math.isfinite(last[3]):
+                    self._diffs_median.append(r_med - last[3])
         self._last_feet = found
         if len(found) < p.min_feet:
             return
@@ -149,6 +171,8 @@ class MapQuality:
         self.bias_m = float(np.median([r for scan in self._scan_residuals for r in scan]))
         if len(self._diffs) >= p.min_noise_samples:
             self.noise_m = _MAD_TO_STD * float(np.median(np.abs(self._diffs))) / math.sqrt(2.0)
+        if len(self._diffs_median) >= p.min_noise_samples:
+            self.noise_median_m = _MAD_TO_STD * float(np.median(np.abs(self._diffs_median))) / math.sqrt(2.0)
         self._choose()
 
     def add_touchdown(self, height_map: HeightMap, ground_point_in_world) -> float:
@@ -186,10 +210,14 @@ class MapQuality:
         p = self.params
         if self.scans_checked < p.min_scans or self.noise_m is None:
             return p.initial_use
-        cur = self.use
+        # the first pick is what the measures allow (from the top, no hysteresis: initial_use is no measure's)
+        cur = self.use if self._decided else MAP_LAYERS[-1]
+        noise = self.noise_m
+        if self.denoising and self.noise_median_m is not None:  # the map auto hands on is the median one
+            noise = self.noise_median_m
         layers = [
             MAP_LAYERS.index(
-                self.layer_for(self.noise_m, cur, p.noise_z_only_above_m, p.noise_blind_above_m, p.noise_hysteresis_m)
+                self.layer_for(noise, cur, p.noise_z_only_above_m, p.noise_blind_above_m, p.noise_hysteresis_m)
             )
         ]
         if len(self._window) >= p.min_touchdowns:
@@ -205,6 +233,8 @@ class MapQuality:
 
     def _choose(self) -> None:
         new = self.allowed()
+        p = self.params
+        self._decided = self._decided or (self.scans_checked >= p.min_scans and self.noise_m is not None)
         if new != self.use:
             self.use = new
             self.switches += 1
