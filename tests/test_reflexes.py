@@ -116,6 +116,20 @@ def test_a_foot_held_on_a_risers_face_is_no_frontal_impact_but_a_held_foot() -> 
         (dict(grf=np.array([-30.0, 0.0, -40.0])), "under the force threshold"),
         (dict(grf=np.array([-300.0, 0.0, 100.0])), "a force that does not oppose the rise"),
         (dict(foot_ref=np.array([1.598, 0.334, 0.27])), "the foot 2 cm under its reference: within the lag"),
+        # measured on stairs course 0 (t = 64.39 s) on the way down: a front foot dragged along the tread 0.2 s into
+        # its swing, the ground's support on it; about v_ref it lies in the cone and lags 3.8 cm
+        (
+            dict(
+                grf=np.array([-81.0, -28.0, 133.0]),
+                foot_pos=np.array([4.666, 0.433, 0.175]),
+                foot_ref=np.array([4.713, 0.439, 0.238]),
+                foot_vel=np.array([0.52, 0.05, 0.0]),
+                foot_ref_vel=np.array([2.2, -0.1, -0.31]),
+            ),
+            "a foot dragged along a tread: the ground pushes it up, the reference does not rise",
+        ),
+        (dict(foot_ref_vel=np.array([1.8, 0.0, 0.6])), "a reference moving mostly forward: Fig. 13's own case"),
+        (dict(grf=np.array([-600.0, 0.0, 60.0])), "a force that pushes the foot up"),
         # the 22 deg ramp's free hind leg (test_frontal_impact_rejects): its inertia, 66 N, while it flies
         (
             dict(

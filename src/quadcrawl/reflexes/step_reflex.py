@@ -15,7 +15,8 @@ first moves the reference back). Measured on a degraded-map flight (stairs cours
 it, 43 deg from the backward axis and 21 deg from the reference's backward motion; it stayed wedged 0.4 s and
 the trunk slid back down the flight. With ``held_reflex`` the same test is also made about the reference's
 own motion (:func:`held_foot`): in swing-up, a force over the threshold within the cone about -v_ref, the
-foot stopped (or thrown off) and lagging by more than ``lag_m`` along v_ref starts the same reflex.
+foot stopped (or thrown off) and lagging by more than ``lag_m`` along v_ref starts the same reflex; only for
+a reference that rises and a force with no upward part (the ground's support is no riser's face).
 
 Missed reflex (V-C): an impact detected in swing-down does not trigger the reflex then; it is scheduled for
 the beginning of that leg's next swing, which then starts with the retraction (r_x = 0: straight up by r_z).
@@ -79,11 +80,17 @@ def held_foot(
 ) -> bool:
     """Whether the swing foot is held by something against its reference's motion (ours, module docstring):
     :func:`frontal_impact`'s test with the swing's X axis replaced by the reference's direction of motion
-    v_ref / |v_ref| (a rise along a riser's face, held there by friction: the force is then mostly vertical).
+    v_ref / |v_ref| (a rise along a riser's face, held there by friction: the force is then mostly vertical), for
+    a reference that rises (at least 30 deg above the horizontal) and a force that does not push the foot up.
     grf (3,) [N], the foot's and its reference's positions (3,) [m] and velocities (3,) [m/s] (world)."""
     ref_vel = np.asarray(foot_ref_vel, dtype=float)
     speed = float(np.linalg.norm(ref_vel))
     if speed < 0.2:  # a reference that barely moves holds nothing back
+        return False
+    # A rise, held down: the reference climbs at least 30 deg above the horizontal and nothing pushes the foot
+    # up (a foot dragged along a tread at a step-down swing's start feels the ground's support, 133 N up and 81 N
+    # back, and lags 4 cm: stairs course 0 on the way down; that is no riser's face).
+    if float(ref_vel[2]) < 0.5 * speed or float(grf[2]) > 0.0:
         return False
     return _held_along(grf, ref_vel / speed, foot_pos, foot_ref, threshold_n, cone_deg, lag_m, foot_vel, ref_vel)
 
