@@ -201,11 +201,6 @@ class StepReflexParams(Schema, path="controller.step_reflex"):
         60.0, unit="deg", gt=0.0, le=90.0, doc="half-angle of the impact cone about the swing's backward axis"
     )
     lag_m: float = param(0.03, unit="m", ge=0.0, doc="foot lag behind its reference that confirms an impact")
-    held_reflex: bool = param(
-        True,
-        doc="ours: in swing-up the impact test is also made about the reference's motion (a foot held on a riser's "
-        "face by friction while it rises: a mostly vertical force)",
-    )
     height_m: float = param(0.12, unit="m", gt=0.0, doc="r_z, the maximum vertical retraction")
     # 0.3 s: a foot caught on a riser could not follow the retraction and was set on the step's edge
     min_time_s: float = param(0.6, unit="s", gt=0.0, doc="floor of T_rfx (eq. 22)")
@@ -232,6 +227,11 @@ class StepReflexParams(Schema, path="controller.step_reflex"):
         doc="ours: a reflex whose leg has a joint at its limit raises the trunk by up to this (0: never)",
     )
     lift_speed_mps: float = param(0.3, unit="m/s", gt=0.0, doc="ours: the rate of that rise")
+    held_reflex: bool = param(
+        True,
+        doc="ours: in swing-up the impact test is also made about the reference's motion (a foot held on a riser's "
+        "face by friction while it rises: a mostly vertical force)",
+    )
 
 
 @dataclass(frozen=True)
