@@ -25,23 +25,55 @@ def test_heading_points_at_the_waypoint_and_the_yaw_rate_is_a_limited_p_gain() -
     assert c.yaw_rate == pytest.approx(-0.1)  # overshot: turn back, limited
 
 
+def test_the_heading_points_at_the_path_lookahead_ahead_and_pulls_back_to_it() -> None:
+    # the path: (0, 0) (the first update's position), (2, 0), (2, 2); the set-point aims 0.5 m along it ahead of
+    # the trunk's projection on it
+    f = WaypointFollower([[2.0, 0.0], [2.0, 2.0]], vx=0.1, lookahead_m=0.5)
+    f.update((0.0, 0.0), 0.0)
+    assert f.path.tolist() == [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]
+    assert f.index == 0 and f.heading_sp == pytest.approx(0.0)
+    f.update((1.0, 0.2), 0.0)  # 0.2 m left of the first leg: aims at (1.5, 0), back to it
+    assert f.heading_sp == pytest.approx(math.atan2(-0.2, 0.5))  # -21.8 deg (at the waypoint: -11.3 deg)
+    f.update((1.6, 0.0), 0.0)  # 0.4 m before the corner: aims at (2, 0.1) on the next leg, the turn starts
+    assert f.index == 0 and f.heading_sp == pytest.approx(math.atan2(0.1, 0.4))  # 14 deg (at the waypoint: 0)
+    f.update((2.3, 0.6), 1.0)  # projected at (2, 0.6), on the second leg: the first waypoint is passed
+    assert f.index == 1 and f.heading_sp == pytest.approx(math.atan2(0.5, -0.3))  # aims at (2, 1.1)
+    f.update((2.2, 1.4), 1.5)  # projected at (2, 1.4): aims at (2, 1.9)
+    assert f.heading_sp == pytest.approx(math.atan2(0.5, -0.2))
+    f.update((2.2, 1.6), 1.5)  # within 0.5 m of the end, the aim is the last waypoint itself
+    assert f.heading_sp == pytest.approx(math.atan2(0.4, -0.2))
+    f.update((2.5, 2.1), 1.5)  # past the end's perpendicular, 0.51 m away: the last waypoint needs the radius
+    assert f.index == 1 and f.heading_sp == pytest.approx(math.atan2(-0.1, -0.5))
+
+
+def test_the_path_segment_never_goes_back() -> None:
+    f = WaypointFollower([[1.0, 0.0], [1.0, 1.0], [0.0, 1.0]], vx=0.1, lookahead_m=0.5)
+    f.update((0.0, 0.0), 0.0)
+    f.update((1.2, 0.5), math.pi / 2)  # on the second leg
+    assert f.index == 1
+    # slid back, 5 cm from the first leg: still projected on the second leg, at (1, 0.05), aiming at (1, 0.55)
+    # (on the first leg it would aim at (1, 0.4))
+    f.update((0.9, 0.05), math.pi / 2)
+    assert f.index == 1 and f.heading_sp == pytest.approx(math.atan2(0.5, 0.1))
+
+
 def test_waypoints_are_passed_within_0_3_m_and_the_heading_then_holds() -> None:
-    f = WaypointFollower([[0.2, 0.0], [2.0, 0.0], [2.0, 2.0]], vx=0.1)
+    f = WaypointFollower([[0.2, 0.0], [2.0, 0.0], [2.0, 2.0]], vx=0.1, lookahead_m=0.5)
     f.update((0.0, 0.0), 0.0)
     assert f.index == 1 and f.heading_sp == pytest.approx(0.0)  # the first one is within 0.2 m: passed at once
-    f.update((1.6, 0.1), 0.0)
-    assert f.index == 1  # 0.41 m from (2, 0): not yet
-    assert f.heading_sp == pytest.approx(math.atan2(-0.1, 0.4))
+    f.update((1.3, 0.1), 0.0)
+    assert f.index == 1  # 0.71 m from (2, 0): not yet
+    assert f.heading_sp == pytest.approx(math.atan2(-0.1, 0.5))  # aims at (1.8, 0)
     f.update((1.8, 0.1), 0.0)
-    assert f.index == 2  # 0.22 m from (2, 0): passed, now toward (2, 2)
-    assert f.heading_sp == pytest.approx(math.atan2(1.9, 0.2))
+    assert f.index == 2  # 0.22 m from (2, 0): passed, the aim from that waypoint on, at (2, 0.5)
+    assert f.heading_sp == pytest.approx(math.atan2(0.4, 0.2))
     f.update((2.1, 1.0), 1.5)
-    assert f.heading_sp == pytest.approx(math.atan2(1.0, -0.1))
-    f.update((2.1, 1.75), 1.5)
-    assert f.done and f.heading_sp == pytest.approx(math.atan2(1.0, -0.1))  # passed the last: held
+    assert f.heading_sp == pytest.approx(math.atan2(0.5, -0.1))  # aims at (2, 1.5)
+    f.update((2.1, 1.75), 1.5)  # within 0.3 m of the last: passed, the heading holds the last aim
+    assert f.done and f.heading_sp == pytest.approx(math.atan2(0.5, -0.1))
     c = f.update((5.0, 5.0), 1.5)
-    assert f.heading_sp == pytest.approx(math.atan2(1.0, -0.1))  # still held, wherever it goes
-    assert c.yaw_rate == pytest.approx(0.5 * (math.atan2(1.0, -0.1) - 1.5))
+    assert f.heading_sp == pytest.approx(math.atan2(0.5, -0.1))  # still held, wherever it goes
+    assert c.yaw_rate == pytest.approx(0.1)  # 0.5 * (1.77 - 1.5) = 0.13 rad/s, limited
 
 
 def test_the_heading_error_wraps_the_short_way_round() -> None:
