@@ -138,3 +138,40 @@ def test_closed_loop_turns_toward_the_waypoint_and_reaches_the_position_goal() -
     pose = m["final_pose"]
     assert math.hypot(pose["x"] - 1.2, pose["y"] - 0.8) <= 0.35 + 1e-3  # (rounded to 0.1 mm)
     assert 15.0 < pose["yaw_deg"] < 90.0  # it turned left toward the waypoint (33.7 deg from the start, 65 at the end)
+
+
+# Turning flights with a map (issue 11's kinds; the geometry of benchmarks/stairs_courses.py's turning courses):
+# the waypoints are the middle of every second tread, the last tread's and 1 m on along the final heading. With
+# the first follower (aiming at the next waypoint) both fell to the flight's outer side: the trunk met the turned
+# treads late and at an angle.
+TURNING_FLIGHTS = {
+    "right-71deg-3-treads": (
+        {"position": [-0.018, -0.02], "yaw_deg": -1.0},
+        {"x": 1.08, "rise": 0.14, "tread": 0.46, "count": 3, "turn_deg": -70.9},
+        {"vx": 0.063, "waypoints": [[1.751, -0.092], [2.117, -0.353], [2.601, -1.467]]},
+    ),
+    "left-76deg-4-treads": (
+        {"position": [-0.009, -0.008], "yaw_deg": 1.0},
+        {"x": 1.01, "rise": 0.149, "tread": 0.436, "count": 4, "turn_deg": 75.9},
+        {"vx": 0.051, "waypoints": [[1.652, 0.071], [2.321, 0.593], [2.684, 1.745]]},
+    ),
+}
+
+
+@pytest.mark.slow  # 50-80 s simulated each
+@pytest.mark.parametrize("name", sorted(TURNING_FLIGHTS))
+def test_turning_flights_with_a_map_reach_the_landing(name: str) -> None:
+    from quadcrawl.sim.runner import RunOptions, run_scenario
+
+    start, flight, command = TURNING_FLIGHTS[name]
+    table = scenario(
+        duration_s=150.0,
+        start=start,
+        terrain=[{"type": "stairs", "width": 1.6, "direction": "up", **flight}],
+        command=command,
+        goal={"position": command["waypoints"][-1], "radius_m": 0.4},
+        perception={"mode": "vision"},
+        controller={"stair_mode": "auto"},
+    )
+    m = run_scenario(parse_scenario(table, name), RunOptions(write_log=False)).metrics
+    assert m["success"] and not m["fell"], m["warnings"][-2:]
