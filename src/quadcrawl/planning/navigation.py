@@ -2,31 +2,34 @@
 
 The paper's user "provides only a reference speed and heading"; this layer turns a list of (x, y) waypoints
 [m] (world) into that. The path is the polyline from the trunk's position at the first update through the
-waypoints; the heading set-point points from the robot at the path's point ``lookahead_m`` ahead (along the
-path) of the robot's projection on it (pure pursuit, ours), and the yaw rate of the
-:class:`~quadcrawl.interface.Command` closes the heading error with a proportional gain and a limit:
+waypoints; the heading set-point points at the path's point ``lookahead_m`` ahead (along the path) of the
+robot's projection on it (pure pursuit, ours), and the yaw rate of the :class:`~quadcrawl.interface.Command`
+closes the heading error with a proportional gain and a limit:
 
-    c = path(s_proj + L),   psi_sp = atan2(c_y - y, c_x - x),
+    c = path(s_q + L),   o = q + max(|p - q| - b, 0) (p - q) / |p - q|,   psi_sp = atan2(c_y - o_y, c_x - o_x),
     yaw_rate = clip(K_psi * wrap(psi_sp - psi), -r_max, r_max)
 
-with psi the robot's yaw and s_proj the arc length of the point of the path closest to the robot (searched on
-the current segment and the next: the projection never goes back a segment, so a robot that slides back on a
-flight keeps its place on the path). Beyond the path's end c is the last waypoint. A waypoint is passed when the
-trunk's (x, y) comes within ``pass_radius_m`` of it or when the projection has gone past it onto the next
-segment (the last one only within the radius); after the last one the heading set-point holds the value it had
-when that waypoint was passed (the robot goes on straight along the last leg). vx, vy are the user's,
-unchanged, in the heading frame as always.
+with p the trunk's (x, y), psi its yaw, q its projection on the path (the closest point, searched on the current
+segment and the next: the projection never goes back a segment, so a robot that slides back on a flight keeps
+its place on the path), s_q the arc length there, and o the point the aim is taken from: the trunk's position
+with an offset from the path of up to ``sway_band_m`` (b) removed. Beyond the path's end c is the last
+waypoint. A waypoint is passed when the trunk's (x, y) comes within ``pass_radius_m`` of it or when the
+projection has gone past it onto the next segment (the last one only within the radius); after the last one the
+heading set-point holds the value it had when that waypoint was passed (the robot goes on straight along the
+last leg). vx, vy are the user's, unchanged, in the heading frame as always.
 
 Why a point on the path and not the next waypoint (the follower of the first version): a robot that drifts
-sideways was steered at the waypoint, not back to the line between the waypoints (the lookahead's cross-track
-pull is atan(e / L): 22 deg for 0.2 m), and the turn at a waypoint started only when the trunk came within
-0.3 m of it. On a turning flight whose waypoints are the middle of every second tread
-(benchmarks/stairs_courses.py) the trunk then met the turned treads late and at an angle: seed 34 (-71 deg over
-3 treads) fell 0.69 m to the outer side, seed 45 (76 deg) turned late and fell to the outer side. With the
-lookahead the turn starts L before the waypoint, the set-point leads the centre line's tangent by about L / 2
-times its curvature, and a drift to the side is pulled back. The crawl's body motion sways the trunk sideways
-by about +-6 cm over a cycle, and the set-point swings with it by about atan(0.06 / L) = 7 deg; the planner's
-heading integrates the rate and stays within ``controller.heading_lead_max_deg`` of the trunk.
+sideways was steered at the waypoint, not back to the line between the waypoints, and the turn at a waypoint
+started only when the trunk came within 0.3 m of it. On a turning flight whose waypoints are the middle of every
+second tread (benchmarks/stairs_courses.py) the trunk then met the turned treads late and at an angle: seed 34
+(-71 deg over 3 treads) fell 0.69 m to the outer side, seed 45 (76 deg) fell to the outer side after turning
+late. With the lookahead the turn starts L before the waypoint and a drift to the side is pulled back by
+atan((e - b) / L) (22 deg for e = 0.3 m).
+
+Why the band: the crawl's body motion sways the trunk sideways by about +-7 cm every cycle (the CoM goes over
+each support triangle). Aimed from the trunk itself, the set-point swung with it by up to +-14 deg at L = 0.5 m,
+the yaw rate followed, and the trunk came to the first riser of a left-turning flight yawed 6 deg to the right
+(seeds 25, 33, 205, 225 fell with the band 0, all four climbed with 0.08 m).
 
 The follower is fed the controller's own state estimate (``RobotState.base_pos`` and ``R_WB``), never the
 simulator's truth: it is what a navigation computer beside the controller would see. It imports nothing from
@@ -37,6 +40,7 @@ Parameters (our choices; the paper gives none):
 - ``pass_radius_m`` = 0.3 m (:data:`PASS_RADIUS_M`, DESIGN.md's contract);
 - ``lookahead_m`` L = 0.5 m (:data:`LOOKAHEAD_M`): about the distance from HyQ's CoM to its front feet plus a
   tread's half, so the set-point turns as the front feet reach a turned tread;
+- ``sway_band_m`` b = 0.08 m (:data:`SWAY_BAND_M`): a little more than the crawl's sideways sway;
 - ``heading_gain`` K_psi = 0.5 1/s (:data:`HEADING_GAIN_PER_S`): a 0.2 rad error asks 0.1 rad/s;
 - ``max_yaw_rate`` r_max = 0.1 rad/s (:data:`MAX_YAW_RATE_RADPS`): the crawl's turning stays within its
   heading step limit (``heading_step_max_rad`` = 0.3 rad per cycle) at the default cycle of about 2-3 s.
@@ -57,6 +61,7 @@ __all__ = [
     "LOOKAHEAD_M",
     "MAX_YAW_RATE_RADPS",
     "PASS_RADIUS_M",
+    "SWAY_BAND_M",
     "WaypointFollower",
     "wrap_angle",
 ]
@@ -65,6 +70,7 @@ PASS_RADIUS_M = 0.3  # [m] a waypoint is passed within this distance of the trun
 HEADING_GAIN_PER_S = 0.5  # [1/s] K_psi: yaw rate per radian of heading error
 MAX_YAW_RATE_RADPS = 0.1  # [rad/s] |yaw_rate| limit
 LOOKAHEAD_M = 0.5  # [m] the heading points at the path this far ahead of the trunk's projection on it
+SWAY_BAND_M = 0.08  # [m] an offset from the path within this is taken for the crawl's sideways sway
 
 
 class WaypointFollower:
@@ -83,6 +89,7 @@ class WaypointFollower:
         heading_gain: float = HEADING_GAIN_PER_S,
         max_yaw_rate: float = MAX_YAW_RATE_RADPS,
         lookahead_m: float = LOOKAHEAD_M,
+        sway_band_m: float = SWAY_BAND_M,
     ) -> None:
         wp = np.asarray(waypoints, dtype=float).reshape(-1, 2)
         if wp.shape[0] == 0:
@@ -95,6 +102,9 @@ class WaypointFollower:
         self.heading_gain = float(heading_gain)
         self.max_yaw_rate = float(max_yaw_rate)
         self.lookahead_m = float(lookahead_m)
+        if not sway_band_m >= 0:
+            raise ValueError("WaypointFollower: sway_band_m must be >= 0")
+        self.sway_band_m = float(sway_band_m)
         self.reset()
 
     def reset(self) -> None:
@@ -155,10 +165,19 @@ class WaypointFollower:
             self.index += 1
         if self.index < len(wp):
             s = self._s_vertex[seg] + min(max(u, 0.0), 1.0) * self._lengths[seg]
+            # the aim is taken from the trunk's position with its sway removed: its projection on the path, moved
+            # toward the trunk by what its distance from the path exceeds sway_band_m
+            qx, qy = self._point_at(s)
+            off = math.hypot(x - qx, y - qy)
+            keep = max(off - self.sway_band_m, 0.0) / off if off > 0.0 else 0.0
+            ox, oy = qx + keep * (x - qx), qy + keep * (y - qy)
             # never behind the next waypoint's segment start (a waypoint passed within its radius stays passed)
             s = max(s, self._s_vertex[self.index]) if self.index > seg else s
             cx, cy = self._point_at(s + self.lookahead_m)
-            self.heading_sp = math.atan2(cy - y, cx - x)
+            if math.hypot(cx - ox, cy - oy) > 1e-9:
+                self.heading_sp = math.atan2(cy - oy, cx - ox)
+            elif self.heading_sp is None:
+                self.heading_sp = float(yaw)
         elif self.heading_sp is None:  # already within the last waypoint at the first update: hold the heading
             self.heading_sp = float(yaw)
         return wrap_angle(self.heading_sp - float(yaw))
