@@ -28,7 +28,7 @@ def test_heading_points_at_the_waypoint_and_the_yaw_rate_is_a_limited_p_gain() -
 def test_the_heading_points_at_the_path_lookahead_ahead_and_pulls_back_to_it() -> None:
     # the path: (0, 0) (the first update's position), (2, 0), (2, 2); the set-point aims 0.5 m along it ahead of
     # the trunk's projection on it
-    f = WaypointFollower([[2.0, 0.0], [2.0, 2.0]], vx=0.1, lookahead_m=0.5, sway_band_m=0.0)
+    f = WaypointFollower([[2.0, 0.0], [2.0, 2.0]], vx=0.1, lookahead_m=0.5, sway_band_m=0.0, max_pull_deg=90.0)
     f.update((0.0, 0.0), 0.0)
     assert f.path.tolist() == [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]
     assert f.index == 0 and f.heading_sp == pytest.approx(0.0)
@@ -46,8 +46,8 @@ def test_the_heading_points_at_the_path_lookahead_ahead_and_pulls_back_to_it() -
     assert f.index == 1 and f.heading_sp == pytest.approx(math.atan2(-0.1, -0.5))
 
 
-def test_an_offset_within_the_sway_band_is_not_steered_back() -> None:
-    # defaults: lookahead 0.5 m, band 0.08 m; the path (0, 0) -> (3, 0)
+def test_an_offset_within_the_sway_band_is_not_steered_back_and_the_pull_is_limited() -> None:
+    # defaults: lookahead 0.5 m, band 0.08 m, pull at most 15 deg; the path (0, 0) -> (3, 0)
     f = WaypointFollower([[3.0, 0.0]], vx=0.1)
     f.update((0.0, 0.0), 0.0)
     for y in (0.07, -0.07, 0.0):  # the crawl's sway, +-7 cm: the set-point stays along the path
@@ -55,8 +55,10 @@ def test_an_offset_within_the_sway_band_is_not_steered_back() -> None:
         assert f.heading_sp == pytest.approx(0.0)
     f.update((1.0, 0.2), 0.0)  # 0.2 m off: steered back by what exceeds the band, aimed from (1, 0.12) at (1.5, 0)
     assert f.heading_sp == pytest.approx(math.atan2(-0.12, 0.5))
-    f.update((1.0, -0.3), 0.0)
-    assert f.heading_sp == pytest.approx(math.atan2(0.22, 0.5))
+    f.update((1.0, -0.3), 0.0)  # atan(0.22 / 0.5) = 23.7 deg back to the path, limited to 15 deg
+    assert f.heading_sp == pytest.approx(math.radians(15.0))
+    f.update((2.0, 0.5), 0.0)
+    assert f.heading_sp == pytest.approx(math.radians(-15.0))
 
 
 def test_the_path_segment_never_goes_back() -> None:

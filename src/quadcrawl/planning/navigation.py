@@ -6,14 +6,16 @@ waypoints; the heading set-point points at the path's point ``lookahead_m`` ahea
 robot's projection on it (pure pursuit, ours), and the yaw rate of the :class:`~quadcrawl.interface.Command`
 closes the heading error with a proportional gain and a limit:
 
-    c = path(s_q + L),   o = q + max(|p - q| - b, 0) (p - q) / |p - q|,   psi_sp = atan2(c_y - o_y, c_x - o_x),
+    c = path(s_q + L),   o = q + max(|p - q| - b, 0) (p - q) / |p - q|,   psi_path = atan2(c_y - q_y, c_x - q_x),
+    psi_sp = psi_path + clip(wrap(atan2(c_y - o_y, c_x - o_x) - psi_path), -pull_max, pull_max),
     yaw_rate = clip(K_psi * wrap(psi_sp - psi), -r_max, r_max)
 
 with p the trunk's (x, y), psi its yaw, q its projection on the path (the closest point, searched on the current
 segment and the next: the projection never goes back a segment, so a robot that slides back on a flight keeps
 its place on the path), s_q the arc length there, and o the point the aim is taken from: the trunk's position
-with an offset from the path of up to ``sway_band_m`` (b) removed. Beyond the path's end c is the last
-waypoint. A waypoint is passed when the trunk's (x, y) comes within ``pass_radius_m`` of it or when the
+with an offset from the path of up to ``sway_band_m`` (b) removed; the pull back to the path is at most
+``max_pull_deg`` (pull_max). Beyond the path's end c is the last waypoint (projected there: the aim is straight
+at it). A waypoint is passed when the trunk's (x, y) comes within ``pass_radius_m`` of it or when the
 projection has gone past it onto the next segment (the last one only within the radius); after the last one the
 heading set-point holds the value it had when that waypoint was passed (the robot goes on straight along the
 last leg). vx, vy are the user's, unchanged, in the heading frame as always.
@@ -23,8 +25,10 @@ sideways was steered at the waypoint, not back to the line between the waypoints
 started only when the trunk came within 0.3 m of it. On a turning flight whose waypoints are the middle of every
 second tread (benchmarks/stairs_courses.py) the trunk then met the turned treads late and at an angle: seed 34
 (-71 deg over 3 treads) fell 0.69 m to the outer side, seed 45 (76 deg) fell to the outer side after turning
-late. With the lookahead the turn starts L before the waypoint and a drift to the side is pulled back by
-atan((e - b) / L) (22 deg for e = 0.3 m).
+late. With the lookahead the turn starts L before the waypoint and a drift e to the side is pulled back by
+atan((e - b) / L), at most pull_max: on a flight a trunk steered far across the treads' direction walks at an
+angle to the risers (with no limit, seed 246 fell 0.65 m to the outer side of a flight turning 83 deg, yawed
+89 deg).
 
 Why the band: the crawl's body motion sways the trunk sideways by about +-7 cm every cycle (the CoM goes over
 each support triangle). Aimed from the trunk itself, the set-point swung with it by up to +-14 deg at L = 0.5 m,
@@ -41,6 +45,7 @@ Parameters (our choices; the paper gives none):
 - ``lookahead_m`` L = 0.5 m (:data:`LOOKAHEAD_M`): about the distance from HyQ's CoM to its front feet plus a
   tread's half, so the set-point turns as the front feet reach a turned tread;
 - ``sway_band_m`` b = 0.08 m (:data:`SWAY_BAND_M`): a little more than the crawl's sideways sway;
+- ``max_pull_deg`` pull_max = 15 deg (:data:`MAX_PULL_DEG`): the pull of a 0.27 m offset;
 - ``heading_gain`` K_psi = 0.5 1/s (:data:`HEADING_GAIN_PER_S`): a 0.2 rad error asks 0.1 rad/s;
 - ``max_yaw_rate`` r_max = 0.1 rad/s (:data:`MAX_YAW_RATE_RADPS`): the crawl's turning stays within its
   heading step limit (``heading_step_max_rad`` = 0.3 rad per cycle) at the default cycle of about 2-3 s.
@@ -59,6 +64,7 @@ from quadcrawl.mathx.rotations import wrap_angle, yaw_of
 __all__ = [
     "HEADING_GAIN_PER_S",
     "LOOKAHEAD_M",
+    "MAX_PULL_DEG",
     "MAX_YAW_RATE_RADPS",
     "PASS_RADIUS_M",
     "SWAY_BAND_M",
@@ -71,6 +77,7 @@ HEADING_GAIN_PER_S = 0.5  # [1/s] K_psi: yaw rate per radian of heading error
 MAX_YAW_RATE_RADPS = 0.1  # [rad/s] |yaw_rate| limit
 LOOKAHEAD_M = 0.5  # [m] the heading points at the path this far ahead of the trunk's projection on it
 SWAY_BAND_M = 0.08  # [m] an offset from the path within this is taken for the crawl's sideways sway
+MAX_PULL_DEG = 15.0  # [deg] the set-point differs from the path's direction by at most this
 
 
 class WaypointFollower:
@@ -90,6 +97,7 @@ class WaypointFollower:
         max_yaw_rate: float = MAX_YAW_RATE_RADPS,
         lookahead_m: float = LOOKAHEAD_M,
         sway_band_m: float = SWAY_BAND_M,
+        max_pull_deg: float = MAX_PULL_DEG,
     ) -> None:
         wp = np.asarray(waypoints, dtype=float).reshape(-1, 2)
         if wp.shape[0] == 0:
@@ -105,6 +113,9 @@ class WaypointFollower:
         if not sway_band_m >= 0:
             raise ValueError("WaypointFollower: sway_band_m must be >= 0")
         self.sway_band_m = float(sway_band_m)
+        if not 0 < max_pull_deg <= 90:
+            raise ValueError("WaypointFollower: max_pull_deg must be in (0, 90]")
+        self.max_pull = math.radians(max_pull_deg)  # [rad]
         self.reset()
 
     def reset(self) -> None:
@@ -174,7 +185,11 @@ class WaypointFollower:
             # never behind the next waypoint's segment start (a waypoint passed within its radius stays passed)
             s = max(s, self._s_vertex[self.index]) if self.index > seg else s
             cx, cy = self._point_at(s + self.lookahead_m)
-            if math.hypot(cx - ox, cy - oy) > 1e-9:
+            if math.hypot(cx - qx, cy - qy) > 1e-9:  # the path's direction, and the pull back to it, limited
+                along = math.atan2(cy - qy, cx - qx)
+                pull = wrap_angle(math.atan2(cy - oy, cx - ox) - along)
+                self.heading_sp = along + min(max(pull, -self.max_pull), self.max_pull)
+            elif math.hypot(cx - ox, cy - oy) > 1e-9:  # projected on the last waypoint: aim at it
                 self.heading_sp = math.atan2(cy - oy, cx - ox)
             elif self.heading_sp is None:
                 self.heading_sp = float(yaw)
