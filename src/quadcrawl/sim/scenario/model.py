@@ -100,11 +100,9 @@ class CommandSchedule(_Table, path="command"):
     waypoints: tuple[tuple[float, float], ...] = param(
         (),
         layout="[x, y]",
-        doc="heading follower (planning/navigation.py): the heading points at the path through the waypoints "
-        "(world, m) 0.5 m ahead of the trunk's projection on it (an offset from the path within 0.08 m is taken "
-        "for the crawl's sway; at most 15 deg off the path's direction); a waypoint is passed within 0.3 m or once the "
-        "projection is past it; yaw rate 0.5 1/s x heading error, at most 0.1 rad/s; after the last the heading "
-        "holds; not with yaw_rate or schedule",
+        doc="heading follower (planning/navigation.py): the heading points at the next waypoint (world, m), passed "
+        "within 0.3 m; yaw rate 0.5 1/s x heading error, at most 0.1 rad/s; after the last the heading holds; "
+        "not with yaw_rate or schedule",
     )
 
     def __post_init__(self) -> None:
