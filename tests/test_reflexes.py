@@ -149,6 +149,26 @@ def test_held_foot_rejects(change, why) -> None:
     assert not held_foot(*args), why
 
 
+def test_a_lift_off_transient_is_no_held_foot_at_the_default_lag() -> None:
+    """Measured on wheelbarrow's ramp (t = 38.98 s, before held_lag_m): a front foot at its lift-off, its reference
+    rising at 2 m/s, the leg's own acceleration (500 N, down) in the torque-based force and 3.1 cm of lag. At
+    lag_m (3 cm) it started a reflex, five in the run, and the robot fell; the default held_lag_m rejects it and
+    still takes the seed-7 held foot (9.8 cm of lag)."""
+    lift_off = dict(
+        grf=np.array([-88.0, -67.0, -498.0]),
+        foot_pos=np.array([3.165, -0.235, 0.898]),
+        foot_ref=np.array([3.164, -0.235, 0.929]),
+        foot_vel=np.array([0.16, -0.08, 0.29]),
+        foot_ref_vel=np.array([0.06, 0.0, 2.06]),
+    )
+    lag = StepReflexParams().held_lag_m
+    for case, held in ((lift_off, False), (HELD, True)):
+        args = (case["grf"], case["foot_pos"], case["foot_ref"], case["foot_vel"], case["foot_ref_vel"])
+        assert held_foot(*args, 60.0, 60.0, 0.03)  # at Fig. 13's lag both count
+        assert held_foot(*args, 60.0, 60.0, lag) is held
+        assert StepReflex(StepReflexParams()).check(0, True, case["grf"], R_UP_FLIGHT, *args[1:]) is held
+
+
 def test_retraction_angle_closed_form() -> None:
     assert retraction_angle(0.1, 0.1) == pytest.approx(math.pi / 4)
     assert retraction_angle(0.0, 0.12) == pytest.approx(math.pi / 2)  # missed reflex: straight up

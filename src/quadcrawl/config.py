@@ -232,6 +232,12 @@ class StepReflexParams(Schema, path="controller.step_reflex"):
         doc="ours: in swing-up the impact test is also made about the reference's motion (a foot held on a riser's "
         "face by friction while it rises: a mostly vertical force)",
     )
+    # 5 cm: a front foot at its lift-off on wheelbarrow's ramp lagged 3.1 cm behind a reference rising at 2 m/s
+    # with 500 N of its own acceleration on it (five false reflexes and a fall at lag_m); the held feet on stairs
+    # lagged 5.8-7.1 cm, and a held foot's lag grows by ~8 mm a trunk tick while its reference climbs away
+    held_lag_m: float = param(
+        0.05, unit="m", ge=0.0, doc="ours: the foot's lag along its reference's motion that confirms a held foot"
+    )
 
 
 @dataclass(frozen=True)

@@ -168,7 +168,7 @@ class StepReflex:
         cone = p.cone_deg if swing_up else 0.5 * p.cone_deg
         hit = frontal_impact(grf, R_WS, foot_pos, foot_ref, p.threshold_n, cone, p.lag_m, foot_vel, foot_ref_vel)
         if not hit and swing_up and p.held_reflex:  # a foot held on a riser's face while it rises (ours)
-            hit = held_foot(grf, foot_pos, foot_ref, foot_vel, foot_ref_vel, p.threshold_n, p.cone_deg, p.lag_m)
+            hit = held_foot(grf, foot_pos, foot_ref, foot_vel, foot_ref_vel, p.threshold_n, p.cone_deg, p.held_lag_m)
         if hit and not swing_up:
             if not self.pending[leg]:
                 log.debug("missed step reflex on leg %d: scheduled for its next swing", leg)
