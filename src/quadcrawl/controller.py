@@ -105,8 +105,8 @@ class Controller:
         self.posture = robot.posture(p.posture_front, p.posture_hind)
         self.estimator = StateEstimator(robot, p.contact_threshold_n)
         self.observer = DisturbanceObserver(robot, p.observer) if p.observer.enabled else None
-        self._q_lower, self._q_upper = np.asarray(robot.joint_lower), np.asarray(robot.joint_upper)
-        self._limits_list = (self._q_lower.tolist(), self._q_upper.tolist())  # the same, as plain floats
+        # the joint limits as plain floats (the observer's hold tests them joint by joint at every trunk tick)
+        self._limits_list = (np.asarray(robot.joint_lower).tolist(), np.asarray(robot.joint_upper).tolist())
         data = robot.model.createData()
         q0 = robot.q_pin(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), self.posture)
         pin.ccrba(robot.model, data, q0, np.zeros(robot.nv))

@@ -27,7 +27,7 @@ fails, the paper's point). A dropped cell on level ground (its neighbours known 
 neighbours' median in the map auto uses (``fill_dropouts``): a foothold or a clearance slice on a dropped cell
 otherwise falls back to the blind rule in the middle of a flight. A map whose measured noise is above
 ``denoise_above_m`` is handed on as its median over (2 r + 1) x (2 r + 1) cells, r = ``denoise_radius_cells`` (white
-noise down to ~0.27 of itself with r = 2, a step's edge kept), and the noise that picks the layer is then the median
+noise down to ~0.25 of itself with r = 2, a step's edge kept), and the noise that picks the layer is then the median
 map's, measured the same way at the stance feet: 1.8 cm of noise sent auto blind onto 15.7 cm stairs, where blind
 fell. Each measure picks a layer through thresholds with hysteresis (:meth:`MapQuality.layer_for`; the first pick,
 from ``initial_use``, without the hysteresis: that layer was no measure's); the least of them is the use. Before
@@ -149,7 +149,7 @@ class MapQuality:
         the noise (a leg in stance at the last scan too, within half a cell of where it was) and the layer."""
         p = self.params
         res = height_map.resolution
-        found: dict[int, tuple[float, float, float]] = {}
+        found: dict[int, tuple[float, float, float, float]] = {}  # leg -> (x, y, r, r_median)
         denoise, cells = p.denoise_above_m is not None, p.denoise_radius_cells
         for leg, point in stance_ground_points.items():
             r = self.residual(height_map, point)

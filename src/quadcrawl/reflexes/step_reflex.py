@@ -15,7 +15,7 @@ first moves the reference back). Measured on a degraded-map flight (stairs cours
 it, 43 deg from the backward axis and 21 deg from the reference's backward motion; it stayed wedged 0.4 s and
 the trunk slid back down the flight. With ``held_reflex`` the same test is also made about the reference's
 own motion (:func:`held_foot`): in swing-up, a force over the threshold within the cone about -v_ref, the
-foot stopped (or thrown off) and lagging by more than ``lag_m`` along v_ref starts the same reflex; only for
+foot stopped (or thrown off) and lagging by more than ``held_lag_m`` along v_ref starts the same reflex; only for
 a reference that rises and a force with no upward part (the ground's support is no riser's face).
 
 Missed reflex (V-C): an impact detected in swing-down does not trigger the reflex then; it is scheduled for
