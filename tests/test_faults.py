@@ -16,7 +16,7 @@ from quadcrawl.cli import main
 from quadcrawl.config import SIM_DT, ControllerParams
 from quadcrawl.controller import build_controller
 from quadcrawl.estimation.sensor_check import FREEZE_REPEATS, SIGNALS, SensorCheck, stance_leg_velocity
-from quadcrawl.interface import Command, JointReadings, Sensors
+from quadcrawl.interface import Command, JointReadings, PlannerOutput, Sensors
 from quadcrawl.planning.safe_stop import (
     LANDING_DEPTH_M,
     LANDING_TIME_S,
@@ -277,8 +277,10 @@ def test_the_encoders_give_the_base_velocity_from_the_stance_feet() -> None:
 
 
 # -- the safe stop planner -------------------------------------------------------------------------------
-def test_safe_stop_lands_the_swing_foot_and_rests_the_trunk_over_the_stance_feet() -> None:
-    ctrl = build_controller()
+def _stop_with_rh_in_swing(params: ControllerParams) -> tuple[np.ndarray, PlannerOutput, SafeStopPlanner]:
+    """A safe stop begun at t = 1 s with the RH foot in swing 10 cm up and moving forwards: the stance feet
+    (4, 3), the crawl's last output and the stop."""
+    ctrl = build_controller(params)
     feet = np.array([[0.4, 0.3, 0.0], [0.4, -0.3, 0.0], [-0.4, 0.3, 0.0], [-0.3, -0.3, 0.1]])
     ctrl.planner.reset(np.array([0.0, 0.0, 0.6]), 0.0, feet)
     plan = ctrl.planner.update(
@@ -292,7 +294,11 @@ def test_safe_stop_lands_the_swing_foot_and_rests_the_trunk_over_the_stance_feet
         feet_pos=np.vstack([feet[:3], [-0.3, -0.3, 0.1]]),
         feet_vel=np.array([[0.0, 0.0, 0.0]] * 3 + [[0.4, 0.0, -0.2]]),
     )
-    stop = SafeStopPlanner(ctrl.planner, 1.0, plan, ControllerParams(), contacts_trusted=lambda: True)
+    return feet, plan, SafeStopPlanner(ctrl.planner, 1.0, plan, params, contacts_trusted=lambda: True)
+
+
+def test_safe_stop_lands_the_swing_foot_and_rests_the_trunk_over_the_stance_feet() -> None:
+    feet, plan, stop = _stop_with_rh_in_swing(ControllerParams())
     st = synthetic_state(1.0, feet, np.zeros((4, 3)), np.zeros((4, 3)), [0, 0, 0.6])
     st = dataclasses.replace(st, contacts=np.array([True, True, True, False]))
     out0 = stop.update(1.0, st, Command(vx=0.1))
@@ -323,6 +329,20 @@ def test_safe_stop_lands_the_swing_foot_and_rests_the_trunk_over_the_stance_feet
     assert held.load_scale[3] == 1.0 and (held.feet_vel == 0.0).all()
     assert out.feet_pos[3, 2] < end.feet_pos[3, 2]  # found after searching deeper than at SETTLE_TIME_S
     assert stop.status.phase == "safe_stop"
+
+
+@pytest.mark.parametrize(("join_force_n", "joins"), [(15.0, True), (40.0, False)])
+def test_safe_stop_joins_a_landed_foot_at_its_join_force(join_force_n: float, joins: bool) -> None:
+    """A foot brought down joins the stance once its estimated normal force exceeds
+    ``controller.safe_stop_join_force_n`` for a few trunk ticks: 30 N does at 15 N (HyQ's default), not at 40 N
+    (the parameter scales with a robot's mass: a1's is 2.4 N)."""
+    params = dataclasses.replace(ControllerParams(), safe_stop_join_force_n=join_force_n)
+    feet, _, stop = _stop_with_rh_in_swing(params)
+    st = synthetic_state(1.0, feet, np.zeros((4, 3)), np.zeros((4, 3)), [0, 0, 0.6])
+    touched = dataclasses.replace(st, contacts=np.ones(4, dtype=bool), grf=np.tile([0.0, 0.0, 30.0], (4, 1)))
+    for k in range(8):
+        out = stop.update(1.0 + SETTLE_TIME_S + 0.004 * k, touched, Command())
+    assert bool(out.stance[3]) is joins
 
 
 # -- the controller under fuzzed readings ----------------------------------------------------------------

@@ -77,6 +77,7 @@ def test_scaled_stance_is_reachable_and_on_the_ground(name):
     # the step lengths and gains follow lambda and mu (the unit rule), the timings sqrt(lambda)
     assert p.stepping.step_length_max_x_m == pytest.approx(0.45 * scale.length)
     assert p.contact_threshold_n == pytest.approx(50.0 * scale.mass)
+    assert p.safe_stop_join_force_n == pytest.approx(15.0 * scale.mass)
     assert p.kp_joint == pytest.approx(400.0 * scale.mass * scale.length)
     assert p.stepping.cycle_time_min_s == pytest.approx(0.8 * np.sqrt(scale.length))
     assert p.trunk_rate_hz == 250.0

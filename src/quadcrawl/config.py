@@ -536,6 +536,13 @@ class ControllerParams(Schema, path="controller"):
     fault_timeout_s: float = param(
         0.02, unit="s", gt=0.0, doc="a sensor fault shorter than this is ridden through; a longer one: safe stop"
     )
+    safe_stop_join_force_n: float = param(
+        15.0,
+        unit="N",
+        gt=0.0,
+        doc="ours: in a safe stop, the estimated normal force at which a foot brought down joins the stance "
+        "(scaled with the robot's mass)",
+    )
     # auto by default: a run with a full-vision map climbs stairs in stair mode without being told; a blind run
     # (or a map the controller uses for eq. 14 only) never enters it; "on" needs a map (a blind scenario: error)
     stair_mode: str = param(

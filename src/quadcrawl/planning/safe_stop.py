@@ -13,8 +13,8 @@ that nothing jumps:
   already lower: a foot searching down a step), in ``LANDING_TIME_S``, then on downwards at the searching
   speed (``touchdown.search_speed_mps``, at most ``SEARCH_DEPTH_M``) until it finds ground. It stays out of the trunk
   controller's contacts, so the trunk stands on the other three feet; once it is down and the contact
-  estimate (when it rests on good readings) sees it pressed on the ground (``JOIN_FORCE_N``), it joins them
-  with a load ramp over ``T_lu``.
+  estimate (when it rests on good readings) sees it pressed on the ground
+  (``controller.safe_stop_join_force_n``), it joins them with a load ramp over ``T_lu``.
 - the trunk is brought to rest over the support polygon: its CoM reference goes, by a quintic from the
   reference's position, velocity and acceleration, to the centroid of the stance feet (three or four, their
   vertices' mean: inside the polygon), its height shifted by the rise of the stance feet's plane over the
@@ -41,7 +41,6 @@ LANDING_TIME_S = 0.4  # [s] a swinging foot's descent
 LANDING_DEPTH_M = 0.02  # [m] the descent ends this far below the stance feet's plane (the foot finds ground)
 LANDING_REACH_M = 0.08  # [m] farthest a swinging foot goes on horizontally while it is brought down
 CONTACT_TICKS = 3  # trunk ticks of contact after the descent that let a landed foot join the stance
-JOIN_FORCE_N = 15.0  # [N] ... the estimated normal force that makes a contact there
 SEARCH_DEPTH_M = 0.10  # [m] a foot that found no ground at the end of its descent searches this much deeper
 
 
@@ -76,6 +75,7 @@ class SafeStopPlanner:
         self.t0 = float(t)
         self.t_lu = max(params.stepping.load_unload_time_s, 1e-3)
         self.search_speed = params.touchdown.search_speed_mps
+        self.join_force_n = params.safe_stop_join_force_n  # [N] a landed foot's normal force that joins it
         self._stop(plan)
 
     def _stop(self, plan: PlannerOutput) -> None:
@@ -148,7 +148,7 @@ class SafeStopPlanner:
             feet[leg], feet_vel[leg] = p, v
             # pressed on the ground by the impedance alone (out of the QP), a landed foot carries tens of
             # newtons, under the crawl's contact threshold: its estimated force along the normal decides
-            down = ts >= q.duration and trusted and float(state.grf[leg] @ self.normals[leg]) > JOIN_FORCE_N
+            down = ts >= q.duration and trusted and float(state.grf[leg] @ self.normals[leg]) > self.join_force_n
             self._contact_ticks[leg] = self._contact_ticks[leg] + 1 if down else 0
             if self._contact_ticks[leg] >= CONTACT_TICKS:
                 self.joined[leg] = ts
