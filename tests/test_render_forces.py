@@ -9,8 +9,18 @@ import pytest
 
 from quadcrawl.config import ControllerParams
 from quadcrawl.controller import build_controller
+from quadcrawl.robot.description import load_description
+from quadcrawl.robot.gait import robot_scale
+from quadcrawl.robot.model import RobotModel
 from quadcrawl.sim.loop import ClosedLoop, scenario_commands
-from quadcrawl.sim.render_forces import EXTERNAL_M_PER_N, GRF_M_PER_N, centre_of_pressure, draw_forces
+from quadcrawl.sim.render_forces import (
+    EXTERNAL_M_PER_N,
+    GRF_M_PER_N,
+    MIN_FORCE_N,
+    centre_of_pressure,
+    draw_forces,
+    force_scale,
+)
 from quadcrawl.sim.scenario import apply_overrides, load_scenario
 from quadcrawl.sim.world import World
 
@@ -52,3 +62,22 @@ def test_draw_forces_adds_the_grf_arrows_the_external_force_and_the_zmp() -> Non
     full = mujoco.MjvScene(world.model, maxgeom=2)  # a full scene takes what fits, no error
     draw_forces(full, loop)
     assert full.ngeom == 2
+
+
+def test_another_robots_arrows_are_scaled_to_its_size_and_weight() -> None:
+    """HyQ's scales are the constants; a1's lengths per newton are lambda / mu times them (a quarter of its
+    weight draws as long against its 0.40 m legs as a quarter of HyQ's against its 0.70 m ones), its threshold
+    mu times HyQ's."""
+    hyq = force_scale(RobotModel())
+    assert (hyq.grf_m_per_n, hyq.external_m_per_n, hyq.min_force_n) == (GRF_M_PER_N, EXTERNAL_M_PER_N, MIN_FORCE_N)
+    a1 = RobotModel(load_description("a1"))
+    s = robot_scale(a1)
+    scale = force_scale(a1)
+    assert scale.grf_m_per_n == pytest.approx(GRF_M_PER_N * s.length / s.mass)
+    assert scale.external_m_per_n == pytest.approx(EXTERNAL_M_PER_N * s.length / s.mass)
+    assert scale.min_force_n == pytest.approx(MIN_FORCE_N * s.mass)
+    g = 9.81
+    quarter_hyq = RobotModel().mass * g / 4 * GRF_M_PER_N / robot_scale(RobotModel()).leg_length_m
+    quarter_a1 = a1.mass * g / 4 * scale.grf_m_per_n / s.leg_length_m
+    assert quarter_a1 == pytest.approx(quarter_hyq, rel=1e-9)  # the same length against the legs
+    assert 3.0 < scale.grf_m_per_n / GRF_M_PER_N < 4.5  # lambda / mu = 0.57 / 0.16 for a1

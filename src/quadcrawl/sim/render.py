@@ -15,7 +15,7 @@ import numpy as np
 
 from quadcrawl.errors import QuadcrawlError
 from quadcrawl.sim.loop import ClosedLoop, Observer
-from quadcrawl.sim.render_forces import draw_forces
+from quadcrawl.sim.render_forces import ForceScale, draw_forces, force_scale
 from quadcrawl.sim.render_perception import draw_height_map
 
 __all__ = ["VIDEO_FPS", "FollowRenderer", "PassiveViewer", "VideoRecorder", "write_video"]
@@ -37,6 +37,7 @@ class FollowRenderer:
             ) from exc
         self.world = world
         self.camera = world.model.camera("follow").id
+        self._force_scale: ForceScale | None = None  # the robot's arrow scales, from the first loop drawn
 
     def render(self, loop: ClosedLoop | None = None) -> np.ndarray:
         """The current frame (H, W, 3) uint8; with the closed ``loop``, the forces drawn in (GRFs, estimated
@@ -47,7 +48,9 @@ class FollowRenderer:
         self._r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         self._r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         if loop is not None:
-            draw_forces(self._r.scene, loop)
+            if self._force_scale is None:
+                self._force_scale = force_scale(loop.controller.robot)
+            draw_forces(self._r.scene, loop, self._force_scale)
         return self._r.render().copy()
 
     def close(self) -> None:

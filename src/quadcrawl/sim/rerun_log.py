@@ -2,7 +2,7 @@
 extra): an observer of the closed loop that writes, on the simulation's clock (the timeline ``sim_time``,
 seconds of simulated time), what a user scrubs through to see why a step went where it went.
 
-Entities (all positions in the world frame [m]; arrows at :data:`~quadcrawl.sim.render_forces.GRF_M_PER_N`):
+Entities (all positions in the world frame [m]; arrows at :func:`~quadcrawl.sim.render_forces.force_scale`):
 
 - ``world/terrain/*`` (static, once): the ground plane and the fixed terrain's boxes and spheres;
   ``world/bodies/*``: the movable ones (stones, bricks, carts, pulleys) at their current poses;
@@ -49,7 +49,7 @@ from quadcrawl.robot.description import LEGS
 from quadcrawl.robot.mjcf import ROBOT_VISUAL_GEOM_GROUP
 from quadcrawl.sim.bridge import quat_wxyz_to_xyzw
 from quadcrawl.sim.loop import ClosedLoop, Observer
-from quadcrawl.sim.render_forces import EXTERNAL_M_PER_N, GRF_M_PER_N, MIN_FORCE_N, centre_of_pressure
+from quadcrawl.sim.render_forces import centre_of_pressure, force_scale
 from quadcrawl.sim.render_perception import error_colours
 
 __all__ = ["DEFAULT_RATE_HZ", "TIMELINE", "RerunRecorder", "default_blueprint", "require_rerun", "save_screenshot"]
@@ -144,6 +144,7 @@ class RerunRecorder(Observer):
         rec.send_recording_name(f"{world.scenario.name} (seed {world.scenario.seed})")
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self.samples = 0
+        self._scale = force_scale(loop.controller.robot)  # arrows as long for the robot as HyQ's for HyQ
         self._next_t = world.time
         self._map = None
         self._transitions = 0
@@ -298,8 +299,9 @@ class RerunRecorder(Observer):
         zmp = centre_of_pressure(rows["feet"][-1], rows["grf"][-1])
         self._zmp.append(() if zmp is None else (zmp,))
         w_ext = ctrl.state.external_wrench  # the disturbance observer's estimate (None: no observer)
-        shown = w_ext is not None and float(np.linalg.norm(w_ext[:3])) >= MIN_FORCE_N
-        self._external.append(((rows["com"][-1], np.asarray(w_ext[:3]) * EXTERNAL_M_PER_N),) if shown else ())
+        scale = self._scale
+        shown = w_ext is not None and float(np.linalg.norm(w_ext[:3])) >= scale.min_force_n
+        self._external.append(((rows["com"][-1], np.asarray(w_ext[:3]) * scale.external_m_per_n),) if shown else ())
         self.samples += 1
 
     def _log_polygon(self, world, ctrl) -> None:
@@ -432,8 +434,8 @@ class RerunRecorder(Observer):
         )
         for path, key in (("world/grf/measured", "grf"), ("world/grf/planned", "grf_ref")):
             f = rows[key]
-            shown = np.linalg.norm(f, axis=2, keepdims=True) >= MIN_FORCE_N  # small forces: no arrow
-            vectors = np.where(shown, f * GRF_M_PER_N, 0.0)
+            shown = np.linalg.norm(f, axis=2, keepdims=True) >= self._scale.min_force_n  # small: no arrow
+            vectors = np.where(shown, f * self._scale.grf_m_per_n, 0.0)
             send(
                 path,
                 rr.Arrows3D.columns(origins=rows["feet"].reshape(-1, 3), vectors=vectors.reshape(-1, 3)).partition(
