@@ -328,6 +328,13 @@ class VisionParams(Schema, path="controller.vision"):
         0.14, unit="m", ge=0.0, doc="conservative stepping: largest shift of a foothold along the swing plane"
     )
     flat_tol_m: float = param(0.025, unit="m", gt=0.0, doc="level: heights within this spread (treads, footholds)")
+    # README open item (1): on a descent a hind leg met its HFE limit mid-swing, 3 cm short of the nose it was to
+    # pass, while its reference ran on 15-30 cm; the foot came down on the nose and the robot fell off it
+    step_back: bool = param(
+        True,
+        doc="ours: a full-vision swing down a step whose foot is held at a joint limit, short of the nose and lagging "
+        "its reference, steps back onto the level tread it leaves",
+    )
     stair_min_rise_m: float = param(0.06, unit="m", gt=0.0, doc="stair detector: lowest riser")
     stair_max_rise_m: float = param(0.25, unit="m", gt=0.0, doc="stair detector: highest riser")
     stair_min_tread_m: float = param(0.2, unit="m", gt=0.0, doc="stair detector: shortest tread")

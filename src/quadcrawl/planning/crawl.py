@@ -49,11 +49,11 @@ from quadcrawl.planning.body_motion import (
     yaw_from_ipsilateral_feet,
 )
 from quadcrawl.planning.clearance import optimise_clearance
-from quadcrawl.planning.stairs import conservative_foothold, detect_stairs, resequence_leg
+from quadcrawl.planning.stairs import conservative_foothold, detect_stairs, resequence_leg, step_back_foothold
 from quadcrawl.planning.state_machine import CrawlStateMachine, Phase, Transition
 from quadcrawl.planning.stepping import StepPlan, blind_foothold, default_step, phase_durations
 from quadcrawl.planning.swing import StepReflexTrajectory, SwingTrajectory
-from quadcrawl.planning.vision import project_terrain_normal, swing_frame, vision_foothold
+from quadcrawl.planning.vision import map_height, project_terrain_normal, swing_frame, vision_foothold
 from quadcrawl.planning.zmp_shift import ZmpShift
 from quadcrawl.reflexes.height_reflex import HeightReflex
 from quadcrawl.reflexes.slip import SlipDetector
@@ -159,6 +159,9 @@ class CrawlPlanner:
         self.swing: SwingTrajectory | StepReflexTrajectory | None = None
         self.swing_t0 = 0.0
         self._reflexes_in_swing = 0  # step reflexes started in the current swing
+        self._descent: SwingTrajectory | None = None  # the current swing if it is a full-vision one down a step
+        self.step_backs = 0  # step-down swings held at a joint limit that stepped back (vision.step_back)
+        self._stepped_back = [False] * 4  # whether the leg's last swing stepped back
         self._swing_ref: tuple | None = None  # (swing, ts, swing.reference(ts)) of the current tick
         self.last_cmd: tuple[float, float, float] | None = None
         self.yaw_des = float(yaw)  # [rad] the user's heading: integral of the commanded yaw rate
@@ -202,6 +205,7 @@ class CrawlPlanner:
         if self.p.zmp_shift and self.zmp is not None:  # eqs. (38)-(40): the ZMP, not the CoM, lands on proj
             shifted = self.zmp.target(com_tg, self.plane.height_at(float(proj[0]), float(proj[1])))
             self.zmp_offset, com_tg = shifted[:2] - com_tg[:2], shifted  # the footholds refer to the ZMP (ours)
+        com_tg[2] += self._step_back_rise(st)
         yaw_tg = yaw_from_ipsilateral_feet(feet)  # Fig. 4 right
         rpy_now = matrix_to_rpy(st.R_WB)
         roll, pitch = terrain_roll_pitch(self.plane.normal, yaw_tg)  # the plane's, about the target heading
@@ -233,6 +237,7 @@ class CrawlPlanner:
         search = self.p.touchdown.search_speed_mps
         self.liftoff_z[leg] = lo[2]
         self._reflexes_in_swing = 0
+        self._descent = None
         if self.step_reflex.take_pending(leg):  # a missed reflex: this swing starts with it (r_x = 0, eq. 23)
             T = max(self.sm.t_swing, self.p.step_reflex.min_time_s)  # eq. (22) at t = 0
             self.swing = self._reflex_trajectory(lo, target, R_WS, 0.0, T, back_off=False)
@@ -248,6 +253,10 @@ class CrawlPlanner:
             # (IV-A): along the tilted axis a foot that searches for a lower tread creeps towards the next riser
             normal = self.plane.normal if used and self._map.use == "full" else None
             self.swing = SwingTrajectory(lo, target, R_WS, T_sw, step_height, apex_ratio, search, normal)
+            down = used and self._map.use == "full" and lo[2] - target[2] > self.p.vision.stair_min_rise_m
+            if down and not self._stepped_back[leg]:  # a leg that stepped back goes over the nose next time
+                self._descent = self.swing
+            self._stepped_back[leg] = False
         self.swing_t0 = t
         if self._map is not None:
             self.swing_log.append((t, leg, lo.copy(), target, step_height, apex_ratio, used, self.stairs_active))
@@ -417,6 +426,60 @@ class CrawlPlanner:
             if self._near_joint_limit(st, leg):  # the leg cannot follow its retraction: raise its hip (ours)
                 self.trunk_lift.start(t, self._stance_reach_room(st, leg))
 
+    def _check_step_back(self, t: float, st: RobotState, leg: int) -> None:
+        """Ours (README open item 1, ``vision.step_back``): a full-vision swing down a step whose foot is held at a
+        joint limit of its leg while still over the tread it leaves, lagging its reference by ``held_lag_m``
+        along the swing, cannot get past the nose: on the descents a hind leg met its HFE limit mid-swing 3 cm
+        short of the nose while the reference ran on, and the foot came down on the nose. The swing is replaced
+        by a short one from the foot back onto that tread, to the nearest level place behind it (at least
+        ``edge_margin_m`` from the edge); the leg steps over the nose at its next swing, with the trunk further
+        on. Once per swing, and not in the swing after one that stepped back (the trunk need not get further on:
+        stepping back every time, the crawl stalled); never while searching."""
+        sw = self.swing
+        if sw is None or sw is not self._descent or not self.p.vision.step_back or self._map is None:
+            return
+        ts = t - self.swing_t0
+        ref, _, searching = self._swing_reference(ts)
+        foot = st.feet_pos[leg]
+        if searching or float(sw.R[:, 0] @ (ref - foot)) < self.p.step_reflex.held_lag_m:
+            return
+        if not self._near_joint_limit(st, leg):
+            return
+        vp, hm = self.p.vision, self._map.height_map
+        under = map_height(hm, foot[0], foot[1])
+        upper = self.liftoff_z[leg] - self.foot_radius  # the surface of the tread the foot leaves
+        if not math.isfinite(under) or under < upper - vp.flat_tol_m:  # already over the lower tread
+            return
+        back = step_back_foothold(
+            foot,
+            sw.p_tg[:2] - sw.p_lo[:2],
+            hm,
+            edge_margin_m=vp.edge_margin_m,
+            max_shift_m=vp.edge_shift_max_m,
+            flat_m=vp.flat_tol_m,
+        )
+        if back is None:
+            return
+        back[2] += self.foot_radius
+        R_WS = terrain_frame(self.plane.normal, st.R_WB[:, 0])
+        search = self.p.touchdown.search_speed_mps
+        self.swing = SwingTrajectory(foot, back, R_WS, self.sm.t_swing, 0.03, 0.5, search)
+        self.swing_t0 = t
+        self._descent = None
+        self._stepped_back[leg] = True
+        self.step_backs += 1
+        log.debug("leg %d held at a joint limit short of the nose at t=%.2f: it steps back", leg, t)
+
+    def _step_back_rise(self, st: RobotState) -> float:
+        """[m] how much higher the body motion before a leg's swing puts the CoM when that leg stepped back in its
+        last swing (:meth:`_check_step_back`): ``step_reflex.lift_m``, no more than the stance legs can extend.
+        Ours: from 10 cm before the nose a hind leg at its HFE limit still came down on it (a hip 0.35 m above
+        the tread bends the knee, and the thigh goes forward with it); a higher hip leaves the leg straighter."""
+        leg = self.sm.swing_leg
+        if not (self.p.vision.step_back and self._stepped_back[leg]):
+            return 0.0
+        return min(self.p.step_reflex.lift_m, self._stance_reach_room(st, leg))
+
     def _at_joint_limit(self, st: RobotState, leg: int) -> bool:
         """Whether a joint of ``leg`` is within ``step_reflex.joint_limit_margin_rad`` of a limit (encoders)
         while the estimated force on the foot stays under twice the reflex threshold: the impedance pushing a
@@ -533,6 +596,7 @@ class CrawlPlanner:
         if sm.phase is Phase.SWING and self.swing is not None:
             leg = sm.swing_leg
             self._check_step_reflex(t, st, leg)
+            self._check_step_back(t, st, leg)
             touchdown = self._touchdown_detected(t, dt, st, leg)
         for tr in sm.update(t, touchdown=touchdown, moving=moving):
             self.transitions.append(tr)

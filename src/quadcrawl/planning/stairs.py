@@ -39,6 +39,7 @@ __all__ = [
     "level_runs",
     "profile_risers",
     "resequence_leg",
+    "step_back_foothold",
 ]
 
 
@@ -261,3 +262,33 @@ def conservative_foothold(
                     return tg, 0.0
                 return np.array([xy[0], xy[1], z]), shift
     return tg, 0.0
+
+
+def step_back_foothold(
+    foot: np.ndarray,
+    direction: np.ndarray,
+    height_map: HeightQuery,
+    *,
+    edge_margin_m: float,
+    max_shift_m: float,
+    flat_m: float,
+    spacing_m: float = 0.01,
+) -> np.ndarray | None:
+    """Ours (the paper has none; README open item 1): where a swing foot ``foot`` (3,) [m] that cannot get past
+    the nose of the step it is leaving comes down instead: the nearest place *behind* it, along -``direction``
+    (2,) (the step's horizontal direction), at most ``max_shift_m`` back, level within ``flat_m`` for
+    ``edge_margin_m`` on both sides (:func:`conservative_foothold`'s test, backwards only: forward lies the
+    nose). Returns the place on the map's surface (3,) [m] (its z the map's height), or None when there is
+    none (an unknown map there, no level ground within reach)."""
+    d = np.asarray(direction, dtype=float)[:2]
+    length = float(np.hypot(d[0], d[1]))
+    if length < 1e-9:
+        return None
+    u = d / length
+    f = np.asarray(foot, dtype=float)[:2]
+    for k in range(int(round(max_shift_m / spacing_m)) + 1):
+        xy = f - k * spacing_m * u
+        z = _flat_at(height_map, xy, u, edge_margin_m, spacing_m, flat_m)
+        if math.isfinite(z):
+            return np.array([xy[0], xy[1], z])
+    return None
