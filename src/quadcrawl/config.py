@@ -328,8 +328,8 @@ class VisionParams(Schema, path="controller.vision"):
         0.14, unit="m", ge=0.0, doc="conservative stepping: largest shift of a foothold along the swing plane"
     )
     flat_tol_m: float = param(0.025, unit="m", gt=0.0, doc="level: heights within this spread (treads, footholds)")
-    # README open item (1): on a descent a hind leg met its HFE limit mid-swing, 3 cm short of the nose it was to
-    # pass, while its reference ran on 15-30 cm; the foot came down on the nose and the robot fell off it
+    # README, stepping back on a descent: a hind leg met its HFE limit mid-swing, a few cm short of the nose it was
+    # to pass, while its reference ran on 5-31 cm; the foot came down on the nose and the robot fell off it
     step_back: bool = param(
         True,
         doc="ours: a full-vision swing down a step whose foot is held at a joint limit, short of the nose and lagging "

@@ -238,6 +238,8 @@ class CrawlPlanner:
         self.liftoff_z[leg] = lo[2]
         self._reflexes_in_swing = 0
         self._descent = None
+        retry = self._stepped_back[leg]  # this leg stepped back in its last swing: it goes over the nose now
+        self._stepped_back[leg] = False
         if self.step_reflex.take_pending(leg):  # a missed reflex: this swing starts with it (r_x = 0, eq. 23)
             T = max(self.sm.t_swing, self.p.step_reflex.min_time_s)  # eq. (22) at t = 0
             self.swing = self._reflex_trajectory(lo, target, R_WS, 0.0, T, back_off=False)
@@ -254,9 +256,8 @@ class CrawlPlanner:
             normal = self.plane.normal if used and self._map.use == "full" else None
             self.swing = SwingTrajectory(lo, target, R_WS, T_sw, step_height, apex_ratio, search, normal)
             down = used and self._map.use == "full" and lo[2] - target[2] > self.p.vision.stair_min_rise_m
-            if down and not self._stepped_back[leg]:  # a leg that stepped back goes over the nose next time
+            if down and not retry:
                 self._descent = self.swing
-            self._stepped_back[leg] = False
         self.swing_t0 = t
         if self._map is not None:
             self.swing_log.append((t, leg, lo.copy(), target, step_height, apex_ratio, used, self.stairs_active))
@@ -427,14 +428,14 @@ class CrawlPlanner:
                 self.trunk_lift.start(t, self._stance_reach_room(st, leg))
 
     def _check_step_back(self, t: float, st: RobotState, leg: int) -> None:
-        """Ours (README open item 1, ``vision.step_back``): a full-vision swing down a step whose foot is held at a
-        joint limit of its leg while still over the tread it leaves, lagging its reference by ``held_lag_m``
-        along the swing, cannot get past the nose: on the descents a hind leg met its HFE limit mid-swing 3 cm
-        short of the nose while the reference ran on, and the foot came down on the nose. The swing is replaced
-        by a short one from the foot back onto that tread, to the nearest level place behind it (at least
-        ``edge_margin_m`` from the edge); the leg steps over the nose at its next swing, with the trunk further
-        on. Once per swing, and not in the swing after one that stepped back (the trunk need not get further on:
-        stepping back every time, the crawl stalled); never while searching."""
+        """Ours (``vision.step_back``; README, stepping back on a descent): a full-vision swing down a step whose
+        foot is held at a joint limit of its leg while still over the tread it leaves, lagging its reference by
+        ``held_lag_m`` along the swing, cannot get past the nose: on the descents a hind leg met its HFE limit
+        mid-swing a few cm short of the nose while the reference ran on, and the foot came down on the nose. The
+        swing is replaced by a short one from the foot back onto that tread, to the nearest level place behind it
+        (at least ``edge_margin_m`` from the edge); the leg steps over the nose at its next swing, with the trunk
+        higher (:meth:`_step_back_rise`). Once per swing, and not in the swing after one that stepped back
+        (stepping back every time, course 128 stalled: its hind feet met the limit again); never while searching."""
         sw = self.swing
         if sw is None or sw is not self._descent or not self.p.vision.step_back or self._map is None:
             return
@@ -474,7 +475,8 @@ class CrawlPlanner:
         """[m] how much higher the body motion before a leg's swing puts the CoM when that leg stepped back in its
         last swing (:meth:`_check_step_back`): ``step_reflex.lift_m``, no more than the stance legs can extend.
         Ours: from 10 cm before the nose a hind leg at its HFE limit still came down on it (a hip 0.35 m above
-        the tread bends the knee, and the thigh goes forward with it); a higher hip leaves the leg straighter."""
+        the tread bends the knee, and the thigh goes forward with it); a higher hip leaves the leg straighter. The
+        lift-off of that swing clears the leg's flag, so the body motion after it starts the CoM back down."""
         leg = self.sm.swing_leg
         if not (self.p.vision.step_back and self._stepped_back[leg]):
             return 0.0
