@@ -105,6 +105,7 @@ def test_a_foot_held_short_of_the_nose_steps_back_onto_the_tread_and_the_trunk_r
 
     pl, tds, liftoffs = _held_short_of_the_nose(True)
     assert pl.step_backs >= 2
+    assert pl.status.reflexes["step_back"] == pl.step_backs and "step_back" not in pl_off.status.reflexes
     backs = [(t, leg, f) for t, leg, f, back in tds if back]
     assert len(backs) == pl.step_backs
     first_held = {}

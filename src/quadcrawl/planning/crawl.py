@@ -682,10 +682,13 @@ class CrawlPlanner:
     # -- what others read -----------------------------------------------------------------------------------
     @property
     def reflexes(self) -> dict[str, int]:
-        """Reflex activations so far by name (Section V): step, height, slip (and restep when it happened)."""
+        """Reflex activations so far by name (Section V): step, height, slip (and lift, step_back, restep when
+        they happened)."""
         out = {"step": self.step_reflex.count, "height": self.height_reflex.count, "slip": self.slip.count}
         if self.trunk_lift.count:
             out["lift"] = self.trunk_lift.count
+        if self.step_backs:
+            out["step_back"] = self.step_backs
         if self.resteps:
             out["restep"] = self.resteps
         return out
