@@ -477,9 +477,9 @@ class CrawlPlanner:
         Ours: from 10 cm before the nose a hind leg at its HFE limit still came down on it (a hip 0.35 m above
         the tread bends the knee, and the thigh goes forward with it); a higher hip leaves the leg straighter. The
         lift-off of that swing clears the leg's flag, so the body motion after it starts the CoM back down."""
-        leg = self.sm.swing_leg
-        if not (self.p.vision.step_back and self._stepped_back[leg]):
+        if not self._stepped_back[self.sm.swing_leg]:  # set only by the rule, so only with vision.step_back
             return 0.0
+        leg = self.sm.swing_leg
         return min(self.p.step_reflex.lift_m, self._stance_reach_room(st, leg))
 
     def _at_joint_limit(self, st: RobotState, leg: int) -> bool:

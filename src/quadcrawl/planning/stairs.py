@@ -274,12 +274,12 @@ def step_back_foothold(
     flat_m: float,
     spacing_m: float = 0.01,
 ) -> np.ndarray | None:
-    """Ours (the paper has none; README open item 1): where a swing foot ``foot`` (3,) [m] that cannot get past
-    the nose of the step it is leaving comes down instead: the nearest place *behind* it, along -``direction``
-    (2,) (the step's horizontal direction), at most ``max_shift_m`` back, level within ``flat_m`` for
-    ``edge_margin_m`` on both sides (:func:`conservative_foothold`'s test, backwards only: forward lies the
-    nose). Returns the place on the map's surface (3,) [m] (its z the map's height), or None when there is
-    none (an unknown map there, no level ground within reach)."""
+    """Ours (the paper has none; README, stepping back on a descent): where a swing foot ``foot`` (3,) [m]
+    that cannot get past the nose of the step it is leaving comes down instead: the nearest place *behind* it,
+    along -``direction`` (2,) (the step's horizontal direction), at most ``max_shift_m`` back, level within
+    ``flat_m`` for ``edge_margin_m`` on both sides (:func:`conservative_foothold`'s test, backwards only:
+    forward lies the nose). Returns the place on the map's surface (3,) [m] (its z the map's height), or None
+    when there is none (an unknown map there, no level ground within reach)."""
     d = np.asarray(direction, dtype=float)[:2]
     length = float(np.hypot(d[0], d[1]))
     if length < 1e-9:
