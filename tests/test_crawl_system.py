@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 from rough_courses import ramp_start, run_course  # benchmarks/ (pytest pythonpath)
 
+from quadcrawl import ClosedLoop, World, build_controller, parse_scenario, scenario_commands
+from quadcrawl.sim.loop import FallCheck
 from quadcrawl.sim.runner import RunOptions, RunResult, run_scenario
 from quadcrawl.sim.scenario import apply_overrides, load_scenario
 
@@ -162,6 +164,47 @@ def test_speed_change_reschedules() -> None:
     # with the new set-point's 0.46 s the body motion after the reversal at 44.9 s asks RH's HFE for 1.25x its
     # limit for ~30 ms. Torque limits in the GRF QP are the next issue's.
     assert m["max_torque_ratio"] <= 1.3
+
+
+def test_backward_at_the_forward_speed() -> None:
+    """Backwards at flat's 0.1 m/s, the sequence turned with the travel (RF, RH, LF, LH's cycle). With the forward
+    sequence (main at 6e70be0) the CoM targets sat near the hind feet's edge while a front leg swung, the front
+    feet carried 6-50 N, slipped, and HyQ fell at 12.1 s."""
+    m = run("stand", 16.0, ("command.vx=-0.1",)).metrics
+    assert_healthy(m)
+    assert m["final_pose"]["x"] <= -1.2
+    assert m["reflexes"]["slip"] == 0
+
+
+@pytest.mark.slow
+def test_walks_in_every_direction_in_turn() -> None:
+    """Forward, left, backward, right and forward again at 0.1 m/s, 12 s each: the sequence turns at the first
+    touchdown after each change (four times), and every leg of the run is healthy. The forward sequence walked
+    sideways at 0.1 m/s slipped 15-17 times and clipped torques on 100-293 ticks in 40 s."""
+    table = {
+        "name": "four-ways",
+        "duration_s": 60.0,
+        "command": {
+            "schedule": [
+                [0.0, 0.1, 0.0, 0.0],
+                [12.0, 0.0, 0.1, 0.0],
+                [24.0, -0.1, 0.0, 0.0],
+                [36.0, 0.0, -0.1, 0.0],
+                [48.0, 0.1, 0.0, 0.0],
+            ]
+        },
+    }
+    scn = parse_scenario(table, source="test")
+    ctrl = build_controller(scn.controller_params)
+    world = World(scn, ctrl.posture, robot=ctrl.robot)
+    fall = FallCheck()
+    ClosedLoop(world, ctrl, scenario_commands(scn, ctrl)).run(scn.duration_s, [fall])
+    assert not fall.fell, fall.reason
+    planner = ctrl.planner
+    assert planner.sequence_changes == 4  # left, backward, right, forward (none at the start)
+    paper = ctrl.params.sequence
+    assert planner.travel_quadrant == 0 and planner.sm.sequence in {paper[i:] + paper[:i] for i in range(4)}
+    assert planner.slip.count <= 2
 
 
 @pytest.mark.slow

@@ -5,7 +5,13 @@ from __future__ import annotations
 
 import pytest
 
-from quadcrawl.planning.state_machine import CrawlStateMachine, Phase, Transition
+from quadcrawl.planning.state_machine import (
+    CrawlStateMachine,
+    Phase,
+    Transition,
+    sequence_for_quadrant,
+    travel_quadrant,
+)
 
 LF, RF, LH, RH = 0, 1, 2, 3
 PAPER_SEQUENCE = (RH, RF, LH, LF)  # the paper's default gait sequence in LEGS order (LF, RF, LH, RH)
@@ -217,3 +223,76 @@ def test_reset_directly_in_move_body() -> None:
 def test_invalid_sequences_raise(sequence: tuple[int, ...]) -> None:
     with pytest.raises(ValueError, match="sequence"):
         CrawlStateMachine(sequence, T_MB, T_SW, T_LU)
+
+
+# -- the sequence turned with the direction of travel ------------------------------------------------------------
+def test_paper_sequence_turned_to_each_quadrant() -> None:
+    """Each leg replaced by the leg a quarter turn counter-clockwise from it (forward -> left -> backward ->
+    right): LF -> LH -> RH -> RF -> LF."""
+    assert sequence_for_quadrant(PAPER_SEQUENCE, 0) == (RH, RF, LH, LF)
+    assert sequence_for_quadrant(PAPER_SEQUENCE, 1) == (RF, LF, RH, LH)
+    assert sequence_for_quadrant(PAPER_SEQUENCE, 2) == (LF, LH, RF, RH)
+    assert sequence_for_quadrant(PAPER_SEQUENCE, 3) == (LH, RH, LF, RF)
+    assert sequence_for_quadrant(PAPER_SEQUENCE, 4) == PAPER_SEQUENCE
+
+
+def _cycle(seq: tuple[int, ...]) -> set[tuple[int, ...]]:
+    return {seq[i:] + seq[:i] for i in range(4)}
+
+
+def test_backward_sequence_is_the_paper_one_with_front_and_hind_swapped() -> None:
+    """The half turn and the front-hind mirror give the same cycle: each hind leg (in the direction of travel, a
+    front leg of the robot) before the other leg of its side."""
+    mirror = {LF: LH, LH: LF, RF: RH, RH: RF}
+    assert sequence_for_quadrant(PAPER_SEQUENCE, 2) in _cycle(tuple(mirror[leg] for leg in PAPER_SEQUENCE))
+
+
+@pytest.mark.parametrize(
+    ("vx", "vy", "current", "expected"),
+    [
+        (0.1, 0.0, 0, 0),
+        (0.0, 0.1, 0, 1),
+        (-0.1, 0.0, 0, 2),
+        (0.0, -0.1, 0, 3),
+        (0.1, 0.05, 1, 0),  # 26.6 deg: forward, whatever the current quadrant
+        (0.1, 0.1, 0, 0),  # on the 45 deg line: the current quadrant stays
+        (0.1, 0.1, 1, 1),
+        (0.1, 0.13, 0, 0),  # 52.4 deg: within the 10 deg hysteresis
+        (0.1, 0.15, 0, 1),  # 56.3 deg: past it
+        (-0.1, -0.001, 0, 2),  # backward, just below the x axis (the angle wraps)
+        (-0.1, 0.001, 3, 2),
+        (0.0, 0.0, 2, 2),  # turning in place or standing: no direction
+        (0.0005, 0.0, 2, 2),  # slower than 1 mm/s
+    ],
+)
+def test_travel_quadrant_with_hysteresis(vx: float, vy: float, current: int, expected: int) -> None:
+    assert travel_quadrant(vx, vy, current) == expected
+
+
+def test_change_sequence_goes_on_after_the_leg_that_swung_last() -> None:
+    sm = in_move_body()  # RH is due
+    t = T_MB
+    for kw in ({}, {}, {"touchdown": True}, {}):  # RH unloads, swings, lands, loads: RF is due
+        t += 1.0
+        sm.update(t, **kw)
+    assert sm.phase is Phase.MOVE_BODY and sm.swing_leg == RF
+    backward = sequence_for_quadrant(PAPER_SEQUENCE, 2)  # LF, LH, RF, RH
+    sm.change_sequence(backward)
+    assert sm.sequence == backward and sm.swing_leg == LF  # the leg after RH (the last to swing) in the new order
+    legs = []
+    for _ in range(4):
+        legs.append(sm.swing_leg)
+        for kw in ({}, {}, {"touchdown": True}, {}):
+            t += 1.0
+            sm.update(t, **kw)
+    assert legs == [LF, LH, RF, RH]
+
+
+def test_change_sequence_keeps_the_turn_of_a_swinging_leg() -> None:
+    sm, t = in_swing()  # RH swings
+    sm.change_sequence(sequence_for_quadrant(PAPER_SEQUENCE, 1))  # RF, LF, RH, LH
+    assert sm.swing_leg == RH
+    assert sm.update(t + 0.1, touchdown=True) == [Transition(t + 0.1, Phase.LOAD, RH)]
+    assert sm.update(t + 0.1 + RAMP) == [Transition(t + 0.1 + RAMP, Phase.MOVE_BODY, LH)]  # after RH: LH
+    with pytest.raises(ValueError, match="sequence"):
+        sm.change_sequence((LF, LF, RH, RF))

@@ -499,7 +499,13 @@ class ControllerParams(Schema, path="controller"):
     )
     leg_gravity_compensation: bool = param(True, doc="add the legs' own gravity torques to the feed-forward")
     # -- crawl (Sections III and IV-A) --
-    gait_sequence: str = param("RH,RF,LH,LF", doc="swing order (the paper's default): each of LF, RF, LH, RH once")
+    gait_sequence: str = param(
+        "RH,RF,LH,LF", doc="swing order for forward travel (the paper's default): each of LF, RF, LH, RH once"
+    )
+    gait_follows_travel: bool = param(
+        True,
+        doc="travel backwards or sideways swings the sequence turned with the direction (ours; false: always as given)",
+    )
     com_margin_m: float = param(
         0.06, unit="m", gt=0.0, doc="d: CoM target distance from the middle of the diagonal (Fig. 6)"
     )

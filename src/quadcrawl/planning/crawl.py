@@ -50,7 +50,13 @@ from quadcrawl.planning.body_motion import (
 )
 from quadcrawl.planning.clearance import optimise_clearance
 from quadcrawl.planning.stairs import conservative_foothold, detect_stairs, resequence_leg, step_back_foothold
-from quadcrawl.planning.state_machine import CrawlStateMachine, Phase, Transition
+from quadcrawl.planning.state_machine import (
+    CrawlStateMachine,
+    Phase,
+    Transition,
+    sequence_for_quadrant,
+    travel_quadrant,
+)
 from quadcrawl.planning.stepping import StepPlan, blind_foothold, default_step, phase_durations
 from quadcrawl.planning.swing import StepReflexTrajectory, SwingTrajectory
 from quadcrawl.planning.vision import map_height, project_terrain_normal, swing_frame, vision_foothold
@@ -169,6 +175,8 @@ class CrawlPlanner:
         self.step_plan = self._plan_steps((0.0, 0.0, 0.0))
         self.sm.reset(0.0, idle=True)
         self.sm.sequence = tuple(self.p.sequence)  # resequencing (stair mode) changes it
+        self.travel_quadrant = 0  # the direction of travel the sequence is turned to (0 forward, 1 left, ...)
+        self.sequence_changes = 0  # sequences turned to a new direction of travel
         # vision (Section IV-B/C, VII-B): the map of the last update, the stair mode's state, the counters
         self._map: MapView | None = None
         self.stairs_active = False
@@ -534,8 +542,22 @@ class CrawlPlanner:
             self.rises.append(max(float(st.feet_pos[leg, 2] - self.liftoff_z[leg]), 0.0))
         self.touchdowns += 1
         self.swing = None
+        self._follow_travel()
         if self.stairs_active and self._map is not None and self._map.use == "full":
             self._resequence(st, leg)
+
+    def _follow_travel(self) -> None:
+        """At a touchdown, or before walking off from rest: the gait sequence turned to the quadrant of the
+        set-point's direction when that quadrant changed (:func:`~quadcrawl.planning.state_machine.travel_quadrant`;
+        the sequence goes on from the leg that swung last). A stair-mode swap holds until then."""
+        if not self.p.gait_follows_travel or self.last_cmd is None:
+            return
+        quadrant = travel_quadrant(self.last_cmd[0], self.last_cmd[1], self.travel_quadrant)
+        if quadrant != self.travel_quadrant:
+            self.travel_quadrant = quadrant
+            self.sm.change_sequence(sequence_for_quadrant(tuple(self.p.sequence), quadrant))
+            self.sequence_changes += 1
+            log.debug("gait sequence turned to quadrant %d of travel: %s", quadrant, self.sm.sequence)
 
     # -- rescheduling ---------------------------------------------------------------------------------------
     def _on_command_change(self, t: float, cmd: tuple[float, float, float]) -> None:
@@ -594,6 +616,8 @@ class CrawlPlanner:
                 self._start_body_motion(t, st)
                 self.slip.touchdown_pos[leg] = st.feet_pos[leg]
                 return self._output(t)
+        if sm.phase is Phase.IDLE and moving:  # walking off: in the sequence of the set-point's direction
+            self._follow_travel()
         touchdown = False
         if sm.phase is Phase.SWING and self.swing is not None:
             leg = sm.swing_leg

@@ -2,16 +2,60 @@
 sequence an unload ramp, the swing (three feet down) ended by haptic touchdown (or the workspace limit),
 and a load ramp, after which the next body motion starts. Transitions by time and by events.
 
+The sequence is given for forward travel (the paper's RH, RF, LH, LF: each hind leg before the front leg of its
+side). Travel in another direction uses that sequence's image under the quarter turn that takes forward to
+the direction (:func:`travel_quadrant`, :func:`sequence_for_quadrant`; ours: the paper leaves the sequence to
+the user, and the forward sequence walked backwards or sideways puts the CoM targets of Fig. 6 near an edge of
+the support triangle: on flat ground at -0.1 m/s the front feet carried 6-50 N while a front leg swung, and
+HyQ fell after 12 s).
+
 The machine only keeps time and phase; what happens at each transition (targets from the actual state,
 footholds, ...) is the planner's job, driven by the :class:`Transition` values :meth:`update` returns.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import Enum
 
-__all__ = ["CrawlStateMachine", "Phase", "Transition"]
+__all__ = ["CrawlStateMachine", "Phase", "Transition", "sequence_for_quadrant", "travel_quadrant"]
+
+# The legs' places about the trunk's centre, (sign of x, sign of y), in quadcrawl's LEGS order (LF, RF, LH, RH).
+_LEG_SIGNS = ((1, 1), (1, -1), (-1, 1), (-1, -1))
+TRAVEL_HYSTERESIS_RAD = math.radians(10.0)
+"""A set-point's direction must be this far past the 45 deg line between two quadrants to change quadrant (the
+sequence does not flip back and forth on a diagonal set-point)."""
+TRAVEL_MIN_SPEED_MPS = 1e-3
+"""[m/s] a set-point slower than this (turning in place, standing) has no direction: the quadrant stays."""
+
+
+def travel_quadrant(vx: float, vy: float, current: int) -> int:
+    """The quadrant of the direction of travel (vx, vy) [m/s] (horizontal frame): 0 forward, 1 left, 2 backward,
+    3 right (quarter turns counter-clockwise from forward). ``current`` is kept while the direction lies within
+    45 deg plus :data:`TRAVEL_HYSTERESIS_RAD` of its centre, or the set-point is slower than
+    :data:`TRAVEL_MIN_SPEED_MPS`."""
+    if math.hypot(vx, vy) < TRAVEL_MIN_SPEED_MPS:
+        return current
+    angle = math.atan2(vy, vx)
+    off = (angle - current * 0.5 * math.pi + math.pi) % (2.0 * math.pi) - math.pi  # from current's centre
+    if abs(off) <= 0.25 * math.pi + TRAVEL_HYSTERESIS_RAD:
+        return current
+    return round(angle / (0.5 * math.pi)) % 4
+
+
+def sequence_for_quadrant(sequence: tuple[int, ...], quadrant: int) -> tuple[int, ...]:
+    """The forward-travel ``sequence`` (leg indices) turned by ``quadrant`` quarter turns counter-clockwise: each
+    leg replaced by the leg at its place turned (for backward travel, 2, the same cycle as the front and hind
+    legs swapped; the paper's RH, RF, LH, LF gives RF, LF, RH, LH to the left, LH, RH, LF, RF to the right)."""
+
+    def turn(leg: int) -> int:
+        x, y = _LEG_SIGNS[leg]
+        for _ in range(quadrant % 4):
+            x, y = -y, x
+        return _LEG_SIGNS.index((x, y))
+
+    return tuple(turn(leg) for leg in sequence)
 
 
 class Phase(Enum):
@@ -112,6 +156,18 @@ class CrawlStateMachine:
         foot was lost and must be placed again); the sequence continues after it."""
         self.index = self.sequence.index(leg)
         return self._go(t, Phase.MOVE_BODY, leg)
+
+    def change_sequence(self, sequence: tuple[int, ...]) -> None:
+        """Go on in ``sequence`` from where the gait is: a leg unloading, swinging or loading keeps its turn;
+        otherwise the next leg is the one after the leg that swung last, in the new order."""
+        sequence = tuple(sequence)
+        if sorted(sequence) != [0, 1, 2, 3]:
+            raise ValueError(f"sequence {sequence} must hold each of the four legs once")
+        if self.phase in (Phase.UNLOAD, Phase.SWING, Phase.LOAD):
+            self.index = sequence.index(self.sequence[self.index])
+        else:
+            self.index = (sequence.index(self.sequence[self.index - 1]) + 1) % 4
+        self.sequence = sequence
 
     def swap_next(self, leg: int) -> bool:
         """Gait resequencing of the stair mode (Section VII-B 1): ``leg`` swings next, trading its place in the
