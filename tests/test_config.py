@@ -215,8 +215,8 @@ def test_a_nested_stepping_table_starts_from_the_hyq_values() -> None:
         ({"stepping": {"duty_factor": 1.0}}, "controller.stepping.duty_factor: must be < 1, got 1"),
         ({"duty_factor": 0.0}, "controller.stepping.duty_factor: must be > 0, got 0"),
         (
-            {"load_unload_time_s": 1.0},
-            "controller.stepping.cycle_time_min_s: must exceed load_unload_time_s (1), got 0.8",
+            {"load_unload_time_s": 2.5},
+            "controller.stepping.cycle_time_min_s: must exceed load_unload_time_s (2.5), got 2",
         ),
         ({"height_reflex": {"margin_m": -0.1}}, "controller.height_reflex.margin_m: must be >= 0, got -0.1"),
         ({"kp_com": [1.0, -2.0, 3.0]}, "controller.kp_com[1]: must be >= 0, got -2"),

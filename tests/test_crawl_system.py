@@ -176,6 +176,26 @@ def test_backward_at_the_forward_speed() -> None:
     assert m["reflexes"]["slip"] == 0
 
 
+def test_a_set_point_faster_than_the_crawl_is_walked_at_its_fastest_cycle() -> None:
+    """0.3 m/s, twice flat's, is walked at the 2 s cycle floor (eq. 8's 0.407 m steps: 0.204 m/s planned) and the
+    metrics say so. With the old 0.8 s floor the phases were shorter than HyQ can step: in 16 s 0.76 m, 17 slips,
+    4 step reflexes, torques clipped on 719 ticks (ratio 2.32)."""
+    m = run("stand", 16.0, ("command.vx=0.3",)).metrics
+    assert m["fell"] is False and m["reflexes"]["slip"] == 0 and m["reflexes"]["step"] == 0
+    assert m["max_torque_ratio"] <= 1.1  # 1.043 measured: 3 ticks clipped
+    assert m["final_pose"]["x"] >= 2.0  # 2.30 m measured
+    assert any("faster than the crawl steps: planned at (0.204 m/s, 0 m/s, 0 rad/s)" in w for w in m["warnings"])
+
+
+@pytest.mark.slow
+def test_a_fast_turn_in_place_is_turned_at_the_fastest_cycle() -> None:
+    """0.5 rad/s in place: with the old 0.8 s floor HyQ slipped 40 times and fell in 30 s."""
+    res = run("turn", 30.0, ("command.yaw_rate=0.5",))
+    assert_healthy(res.metrics)
+    assert res.metrics["reflexes"]["slip"] == 0
+    assert turned_deg(res) >= 180.0
+
+
 @pytest.mark.slow
 def test_walks_in_every_direction_in_turn() -> None:
     """Forward, left, backward, right and forward again at 0.1 m/s, 12 s each: the sequence turns at the first

@@ -79,7 +79,7 @@ def test_scaled_stance_is_reachable_and_on_the_ground(name):
     assert p.contact_threshold_n == pytest.approx(50.0 * scale.mass)
     assert p.safe_stop_join_force_n == pytest.approx(15.0 * scale.mass)
     assert p.kp_joint == pytest.approx(400.0 * scale.mass * scale.length)
-    assert p.stepping.cycle_time_min_s == pytest.approx(0.8 * np.sqrt(scale.length))
+    assert p.stepping.cycle_time_min_s == pytest.approx(2.0 * np.sqrt(scale.length))
     assert p.trunk_rate_hz == 250.0
     assert max_crawl_speed(robot) == pytest.approx(0.15 * np.sqrt(scale.length))
 

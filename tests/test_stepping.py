@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from quadcrawl.config import HYQ_STEPPING
 from quadcrawl.errors import ConfigError
 from quadcrawl.planning.stepping import (
     SteppingParams,
@@ -93,6 +94,12 @@ def test_default_step_stays_within_the_maximum_when_the_cycle_is_floored():
     plan = default_step((5.0, 0.0), 0.0, P)
     assert plan.cycle_time == pytest.approx(P.cycle_time_min_s)
     assert 0.0 < plan.step_xy[0] < P.step_length_max_x_m
+    # the rates the steps make: the set-point's below the floor, less above it (the planner warns then)
+    assert default_step((0.1, -0.04), 0.05, HYQ_STEPPING).rates == pytest.approx((0.1, -0.04, 0.05))
+    fast = default_step((0.3, 0.0), 0.0, HYQ_STEPPING)
+    assert fast.cycle_time == HYQ_STEPPING.cycle_time_min_s == 2.0
+    assert fast.rates == pytest.approx((fast.step_xy[0] / 2.0, 0.0, 0.0))
+    assert 0.2 < fast.rates[0] < 0.21  # eq. (8)'s 0.407 m step every 2 s
 
 
 def test_heading_step_sign_turns_the_hips_counter_clockwise():

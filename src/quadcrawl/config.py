@@ -63,7 +63,10 @@ class SteppingParams(Schema, path="controller.stepping"):
     duty_factor: float = param(0.75, gt=0.0, lt=1.0, doc="D: T_mb = (T_cycle - T_lu) D (Section IV-A)")
     load_unload_time_s: float = param(0.2, unit="s", ge=0.0, doc="T_lu, cumulative load + unload time per cycle")
     cycle_time_min_s: float = param(
-        0.8, unit="s", gt=0.0, doc="ours: floor of T_cycle so T_sw, T_mb stay positive at high speed"
+        0.8,
+        unit="s",
+        gt=0.0,
+        doc="ours: floor of T_cycle, the crawl's fastest cycle (a faster set-point is walked at it)",
     )
     stance_offset_x_m: float = param(
         0.0, unit="m", doc="off_x of eq. (12), positive = away from the base (longer stance)"
@@ -121,7 +124,12 @@ HYQ_STEPPING = SteppingParams(
     transition_yaw_rate_radps=0.03,
     duty_factor=0.65,
     load_unload_time_s=0.12,
-    cycle_time_min_s=0.8,
+    # 2.0 s, not 0.8: HyQ's phases cannot be as short as eq. (9) asks of a fast set-point (a body motion at the
+    # friction limit, a swing at its speed limits). With 0.8 s, 30 s on flat ground at 0.22-0.3 m/s walked 4.35,
+    # 4.26, 1.61 and 1.75 m (0.25: 418 ticks of clipped torque, 0.27 and 0.3: 28-38 slips), a turn in place at
+    # 0.5 rad/s fell; with 2.0 s, 0.3 and 0.5 m/s walked 4.47 and 4.51 m (3-4 clipped ticks, no slip), -0.3 m/s
+    # 4.55 m, 0.5 and 1.0 rad/s turned without a slip. No built-in, course or benchmark asks for a cycle this short.
+    cycle_time_min_s=2.0,
     stance_offset_x_m=0.0,
     stance_offset_y_m=0.12,
     apex_ratio=0.5,

@@ -218,12 +218,14 @@ class TrunkOutput:
 @dataclass(frozen=True)
 class PlannerStatus:
     """A planner's counters, for metrics and user code: phase name, touchdowns, time reschedulings
-    (Section IV-D) and reflex activations by name (Section V: step, height, slip, ...)."""
+    (Section IV-D) and reflex activations by name (Section V: step, height, slip, ...); ``warnings``, what the
+    user should know of the run (a set-point faster than the crawl steps), one line each."""
 
     phase: str = "stand"
     touchdowns: int = 0
     reschedules: int = 0
     reflexes: dict[str, int] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
 
 MAP_USES = ("z_only", "full")

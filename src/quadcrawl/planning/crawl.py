@@ -102,6 +102,9 @@ def integrate_heading(yaw_des: float, yaw_rate: float, dt: float, yaw: float, le
     return min(yaw_des, max(new, yaw_des - lead_now - lead_max))
 
 
+_RATE_TOL = 1e-3  # a planned rate this much (relative) under the set-point's is a limited set-point
+
+
 class CrawlPlanner:
     """Planner of the statically stable crawl; ``hips_in_base`` (4, 3) [m] the HAA joints, ``foot_radius`` [m] the
     feet's (their centres, which the planner places, stand that far above the height map's surface). The user's
@@ -170,6 +173,7 @@ class CrawlPlanner:
         self._stepped_back = [False] * 4  # whether the leg's last swing stepped back
         self._swing_ref: tuple | None = None  # (swing, ts, swing.reference(ts)) of the current tick
         self.last_cmd: tuple[float, float, float] | None = None
+        self.limited_setpoints: list[tuple[tuple, tuple]] = []  # (set-point, the rates planned) when slower
         self.yaw_des = float(yaw)  # [rad] the user's heading: integral of the commanded yaw rate
         self.t_last: float | None = None
         self.step_plan = self._plan_steps((0.0, 0.0, 0.0))
@@ -191,7 +195,24 @@ class CrawlPlanner:
         plan = default_step(np.array(cmd[:2]), cmd[2], self.sp)  # eq. (5)
         T_mb, T_sw = phase_durations(plan.cycle_time / 4.0, self.sp)
         self.sm.t_move_body, self.sm.t_swing = T_mb, T_sw
+        rates = plan.rates
+        if any(abs(r) < abs(c) * (1.0 - _RATE_TOL) for r, c in zip(rates, cmd, strict=True)):
+            self.limited_setpoints.append((cmd, rates))
         return plan
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """What the user should know of the run so far: set-points faster than the crawl steps (the first, and
+        how many)."""
+        if not self.limited_setpoints:
+            return ()
+        (vx, vy, wz), (rx, ry, rz) = self.limited_setpoints[0]
+        n = len(self.limited_setpoints)
+        return (
+            f"set-point (vx, vy, yaw_rate) = ({vx:g} m/s, {vy:g} m/s, {wz:g} rad/s) is faster than the crawl steps: "
+            f"planned at ({rx:.3g} m/s, {ry:.3g} m/s, {rz:.3g} rad/s) (controller.stepping.cycle_time_min_s = "
+            f"{self.sp.cycle_time_min_s:g} s)" + (f"; {n} such set-points in the run" if n > 1 else ""),
+        )
 
     # -- events -------------------------------------------------------------------------------------------
     def _start_body_motion(self, t: float, st: RobotState) -> None:
@@ -725,6 +746,7 @@ class CrawlPlanner:
             touchdowns=self.touchdowns,
             reschedules=self.reschedules,
             reflexes=self.reflexes,
+            warnings=self.warnings,
         )
 
     @property

@@ -103,6 +103,13 @@ class StepPlan:
     move_body_time: float
     swing_time: float
 
+    @property
+    def rates(self) -> tuple[float, float, float]:
+        """(vx [m/s], vy [m/s], yaw rate [rad/s]) the steps make at the cycle time: the set-point, or less
+        where the cycle time is at its floor (``cycle_time_min_s``)."""
+        T = self.cycle_time
+        return float(self.step_xy[0]) / T, float(self.step_xy[1]) / T, self.heading_step / T
+
 
 def default_step(velocity_xy_mps: np.ndarray, yaw_rate_radps: float, params: SteppingParams) -> StepPlan:
     """F(v^r_xy, psi_dot^r) of eq. (5): [Delta L_x0, Delta L_y0, Delta H_0, T_sw] and the timing.

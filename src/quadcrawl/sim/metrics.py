@@ -237,6 +237,7 @@ class MetricsRecorder(Observer):
         if ctrl.bad_torque_ticks:
             warnings.append(f"non-finite joint torques replaced by zero on {ctrl.bad_torque_ticks} tick(s)")
         warnings += self._perception_warnings()
+        warnings += status.warnings
         com_err2, grf_err2, margins = self._com_err2, self._grf_err2, self._margins
         metrics: dict[str, Any] = {
             "scenario": scenario.name,
