@@ -39,6 +39,7 @@ class SyntheticCrawl:
         self.liftoffs: list[tuple[float, int, object]] = []  # (t, leg, swing) at every lift-off
         self.impacts = 0  # ticks on which a foot was blocked
         self.impact_force_n = 150.0  # [N] the riser's push on a blocked foot
+        self.impact_dir = np.array([-1.0, 0.0, 0.0])  # the push's direction: against forward travel
 
     def run(self, until_t: float, command: Command, impact=None) -> None:
         while self.t < until_t:
@@ -50,7 +51,7 @@ class SyntheticCrawl:
                 if impact(pl, leg, self.t - pl.swing_t0):
                     blocked = leg
                     self.vel[leg] = [0.0, 0.0, 0.35]
-                    grf[leg] = [-self.impact_force_n, 0.0, 0.0]  # straight back: the riser pushes on the foot
+                    grf[leg] = self.impact_force_n * self.impact_dir  # the riser pushes the foot straight back
                     self.impacts += 1
             swing_before = pl.swing
             self.out = pl.update(self.t, synthetic_state(self.t, self.feet, self.vel, grf, self.com), command)
@@ -83,6 +84,26 @@ def test_the_step_reflex_fires_at_every_impact_in_swing_up() -> None:
     # each impact answered: the reflex replaced the swing (no second one in the reflex itself)
     assert crawl.planner.reflexes["step"] >= swings - 1
     assert crawl.planner.status.reflexes["step"] == crawl.planner.reflexes["step"]
+
+
+@pytest.mark.parametrize(
+    ("command", "travel"),
+    [(Command(-0.1), (-1.0, 0.0)), (Command(0.0, 0.1), (0.0, 1.0)), (Command(0.0, -0.1), (0.0, -1.0))],
+    ids=["backward", "left", "right"],
+)
+def test_the_step_reflex_answers_impacts_against_any_direction_of_travel(command: Command, travel: tuple) -> None:
+    """V-C's remark: the reflex is omni-directional, along the swing plane. Walking backwards or sideways, every
+    swing meets an obstacle pushing the rising foot against the travel: every swing gets its reflex, and the
+    reflex retracts the foot against the travel (away from the riser). With the blind swing frame's X along the
+    base's X whatever the travel (main at 6e70be0), none was answered: 0 reflexes in 27-34 swings."""
+    crawl = SyntheticCrawl()
+    crawl.impact_dir = -np.array([travel[0], travel[1], 0.0])
+    crawl.run(24.0, command, impact=_in_swing_up)
+    pl = crawl.planner
+    assert pl.touchdowns >= 12
+    assert pl.reflexes["step"] >= pl.touchdowns - 1
+    reflex_axes = [sw.R[:, 0] for _, _, sw in crawl.liftoffs if isinstance(sw, SwingTrajectory)]
+    assert reflex_axes and all(float(x[:2] @ np.array(travel)) > 0.99 for x in reflex_axes)
 
 
 def test_an_obstacle_that_never_gives_way_gets_at_most_max_per_swing_reflexes() -> None:

@@ -196,6 +196,26 @@ def test_a_fast_turn_in_place_is_turned_at_the_fastest_cycle() -> None:
     assert turned_deg(res) >= 180.0
 
 
+def test_blind_stairs_climbed_backwards() -> None:
+    """stairs-blind facing away from the flight, at -0.1 m/s: the step reflex feels for the risers along the travel
+    (the swing frame's X turned with it). With the base's X (main at 6e70be0) no impact of a leading hind foot was
+    answered as frontal, and HyQ fell at 21.9 s on the second step."""
+    m = run("stairs-blind", 80.0, ("start.yaw_deg=180", "command.vx=-0.1")).metrics
+    assert m["success"] is True and m["fell"] is False, m["warnings"]
+    assert m["reflexes"]["step"] >= 1  # 2 measured, each impact of a hind foot on a riser
+    assert m["max_torque_ratio"] <= 1.5  # 1.27 measured
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["stairs", "template"])
+def test_courses_crawled_backwards(name: str) -> None:
+    """The vision stairs (up and down, stair mode) and the template course facing away from the goal, at -0.1 m/s:
+    87.8 and 106.9 s to the goal (forwards 89.5 and 110.7 s). On main at 6e70be0 both fell (41.3 s: the stair mode
+    looked for the flight along the heading, 0.6 m behind the trunk; 39.1 s)."""
+    m = run(name, None, ("start.yaw_deg=180", "command.vx=-0.1")).metrics
+    assert m["success"] is True and m["fell"] is False, m["warnings"]
+
+
 @pytest.mark.slow
 def test_walks_in_every_direction_in_turn() -> None:
     """Forward, left, backward, right and forward again at 0.1 m/s, 12 s each: the sequence turns at the first

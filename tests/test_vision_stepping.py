@@ -232,6 +232,10 @@ def test_resequencing_moves_the_other_foot_of_the_pair_onto_the_same_step() -> N
     assert resequence_leg(LF, np.array([0.14, 0.13, 0.0, 0.0]), 0.14, 0.05) is None  # same step already
     assert resequence_leg(RH, np.array([0.14, 0.14, 0.0, 0.14]), 0.13, 0.05) == LH  # the hind pair too
     assert resequence_leg(LH, np.array([-0.14, -0.14, -0.14, 0.0]), -0.15, 0.05) == RH  # going down
+    # sideways, the legs beside each other across the travel are a side's: LF with LH, RF with RH
+    assert resequence_leg(LF, np.array([0.14, 0.0, 0.0, 0.0]), 0.14, 0.05, sideways=True) == LH
+    assert resequence_leg(RH, np.array([0.0, 0.14, 0.0, 0.14]), 0.14, 0.05, sideways=True) is None  # RF there already
+    assert resequence_leg(RH, np.array([0.0, 0.0, 0.0, 0.14]), 0.13, 0.05, sideways=True) == RF
 
 
 def test_the_state_machine_swaps_the_resequenced_leg_in() -> None:

@@ -259,7 +259,7 @@ class CrawlPlanner:
         leg = self.sm.swing_leg
         lo = st.feet_pos[leg]
         target = self._blind_target(st, leg)
-        R_WS = terrain_frame(self.plane.normal, st.R_WB[:, 0])  # swing frame = terrain frame (blind)
+        R_WS = terrain_frame(self.plane.normal, self._travel_axis(st))  # swing frame = terrain frame (blind)
         step_height, apex_ratio, used = self.step_height, self.sp.apex_ratio, False
         if self._map is not None:
             target, R_WS, step_height, apex_ratio, used = self._vision_step(st, lo, target, R_WS, step_height)
@@ -373,10 +373,10 @@ class CrawlPlanner:
             self.stairs_active = True
         else:
             vp = self.p.vision
-            det = detect_stairs(
+            det = detect_stairs(  # along the direction of travel: the heading turned by its quadrant
                 mv.height_map,
                 st.com[:2],
-                self.yaw_des,
+                self.yaw_des + 0.5 * math.pi * self.travel_quadrant,
                 flat_m=vp.flat_tol_m,
                 min_tread_m=vp.stair_min_tread_m,
                 max_tread_m=vp.stair_max_tread_m,
@@ -389,7 +389,8 @@ class CrawlPlanner:
     def _resequence(self, st: RobotState, leg: int) -> None:
         """Gait resequencing at the touchdown of ``leg`` (VII-B 1): the other foot of its pair swings next when
         that brings both onto the same step (:func:`~quadcrawl.planning.stairs.resequence_leg`)."""
-        other = leg ^ 1
+        sideways = self.travel_quadrant % 2 == 1
+        other = leg ^ (2 if sideways else 1)  # the leg beside it, across the direction of travel
         if self.sm.sequence[(self.sm.index + 1) % 4] == other:
             return
         vp = self.p.vision
@@ -405,7 +406,7 @@ class CrawlPlanner:
         )
         corrected, used = vision_foothold(target, hm, self.foot_radius)
         z_next = float(corrected[2]) if used else math.nan
-        if resequence_leg(leg, st.feet_pos[:, 2], z_next, vp.resequence_tol_m) is not None:
+        if resequence_leg(leg, st.feet_pos[:, 2], z_next, vp.resequence_tol_m, sideways) is not None:
             self.sm.swap_next(other)
             self.vision_counts["resequences"] += 1
             log.debug("stair mode: leg %d swings next (its pair's other foot, leg %d, landed a step away)", other, leg)
@@ -491,7 +492,7 @@ class CrawlPlanner:
         if back is None:
             return
         back[2] += self.foot_radius
-        R_WS = terrain_frame(self.plane.normal, st.R_WB[:, 0])
+        R_WS = terrain_frame(self.plane.normal, self._travel_axis(st))
         search = self.p.touchdown.search_speed_mps
         self.swing = SwingTrajectory(foot, back, R_WS, self.sm.t_swing, 0.03, 0.5, search)
         self.swing_t0 = t
@@ -566,6 +567,14 @@ class CrawlPlanner:
         self._follow_travel()
         if self.stairs_active and self._map is not None and self._map.use == "full":
             self._resequence(st, leg)
+
+    def _travel_axis(self, st: RobotState) -> np.ndarray:
+        """(3,) the base's X axis turned to the quadrant of travel (world): the blind swing frame's X, along which
+        the step reflex feels for an impact and retracts (V-C: "if the robot walks sideways, the step will be
+        triggered along the swing-plane, which will be oriented laterally"; backwards, along -X)."""
+        R = st.R_WB
+        q = self.travel_quadrant
+        return R[:, 0] if q == 0 else R[:, 1] if q == 1 else -R[:, 0] if q == 2 else -R[:, 1]
 
     def _follow_travel(self) -> None:
         """At a touchdown, or before walking off from rest: the gait sequence turned to the quadrant of the

@@ -188,15 +188,18 @@ def detect_stairs(
     return StairDetection(lines >= min_lines, lines, middle, any_riser)
 
 
-def resequence_leg(leg: int, feet_z: np.ndarray, next_target_z: float, tol_m: float) -> int | None:
+def resequence_leg(
+    leg: int, feet_z: np.ndarray, next_target_z: float, tol_m: float, sideways: bool = False
+) -> int | None:
     """Gait resequencing (Section VII-B 1) at the touchdown of ``leg`` (quadcrawl's leg order LF, RF, LH, RH):
-    the other leg of its pair (LF <-> RF, LH <-> RH) if it must swing next, else None.
+    the other leg of its pair across the direction of travel (LF <-> RF, LH <-> RH; ``sideways``, for travel to
+    the left or right: LF <-> LH, RF <-> RH) if it must swing next, else None.
 
     ``feet_z`` (4,) [m] the feet's heights (``leg``'s at its touchdown), ``next_target_z`` [m] the height of the
     other leg's next foothold (from the map; NaN: unknown). The other leg swings next when it stands more than
     ``tol_m`` off ``leg``'s height and its next foothold is within ``tol_m`` of it: that swing brings the pair
     onto the same step (a foothold on yet another step, or an unknown one, changes nothing)."""
-    other = leg ^ 1
+    other = leg ^ (2 if sideways else 1)
     z = np.asarray(feet_z, dtype=float)
     if not math.isfinite(next_target_z) or abs(z[other] - z[leg]) <= tol_m:
         return None
