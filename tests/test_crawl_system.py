@@ -176,15 +176,19 @@ def test_backward_at_the_forward_speed() -> None:
     assert m["reflexes"]["slip"] == 0
 
 
-def test_a_set_point_faster_than_the_crawl_is_walked_at_its_fastest_cycle() -> None:
-    """0.3 m/s, twice flat's, is walked at the 2 s cycle floor (eq. 8's 0.407 m steps: 0.204 m/s planned) and the
-    metrics say so. With the old 0.8 s floor the phases were shorter than HyQ can step: in 16 s 0.76 m, 17 slips,
-    4 step reflexes, torques clipped on 719 ticks (ratio 2.32)."""
+def test_a_set_point_faster_than_the_crawl_is_clipped_to_its_largest_speed() -> None:
+    """0.3 m/s, twice flat's, is clipped to the crawl's 0.15 m/s (``set_point_speed_max_mps``) and the metrics say
+    so. Unclipped with the old 0.8 s cycle floor, the phases were shorter than HyQ can step: in 16 s 0.76 m, 17 slips,
+    4 step reflexes, torques clipped on 719 ticks (ratio 2.32). Sideways, 0.15 m/s asks for a cycle under the 2 s
+    floor: walked at the floor, with the rate planned in the warnings."""
     m = run("stand", 16.0, ("command.vx=0.3",)).metrics
     assert m["fell"] is False and m["reflexes"]["slip"] == 0 and m["reflexes"]["step"] == 0
-    assert m["max_torque_ratio"] <= 1.1  # 1.043 measured: 3 ticks clipped
-    assert m["final_pose"]["x"] >= 2.0  # 2.30 m measured
-    assert any("faster than the crawl steps: planned at (0.204 m/s, 0 m/s, 0 rad/s)" in w for w in m["warnings"])
+    assert m["max_torque_ratio"] <= 1.0  # 0.92 measured
+    assert m["final_pose"]["x"] >= 1.9  # 2.10 m measured
+    assert any("0.300 m/s clipped to this robot's largest crawl speed 0.150 m/s" in w for w in m["warnings"])
+    m = run("stand", 6.0, ("command.vx=0.0", "command.vy=0.3")).metrics
+    assert m["fell"] is False
+    assert any("faster than the crawl steps: planned at (0 m/s, 0.131 m/s, 0 rad/s)" in w for w in m["warnings"])
 
 
 @pytest.mark.slow

@@ -510,6 +510,12 @@ class ControllerParams(Schema, path="controller"):
     gait_sequence: str = param(
         "RH,RF,LH,LF", doc="swing order for forward travel (the paper's default): each of LF, RF, LH, RH once"
     )
+    set_point_speed_max_mps: float = param(
+        0.15,
+        unit="m/s",
+        gt=0.0,
+        doc="the crawl's largest horizontal set-point speed: a faster one is clipped to it, with a warning (ours)",
+    )
     gait_follows_travel: bool = param(
         True,
         doc="travel backwards or sideways swings the sequence turned with the direction (ours; false: always as given)",

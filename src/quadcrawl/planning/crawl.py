@@ -174,6 +174,8 @@ class CrawlPlanner:
         self._swing_ref: tuple | None = None  # (swing, ts, swing.reference(ts)) of the current tick
         self.last_cmd: tuple[float, float, float] | None = None
         self.limited_setpoints: list[tuple[tuple, tuple]] = []  # (set-point, the rates planned) when slower
+        self.clipped_since: float | None = None  # [s] when a set-point speed was first clipped
+        self.clipped_speed = 0.0  # [m/s] the largest set-point speed clipped
         self.yaw_des = float(yaw)  # [rad] the user's heading: integral of the commanded yaw rate
         self.t_last: float | None = None
         self.step_plan = self._plan_steps((0.0, 0.0, 0.0))
@@ -200,19 +202,41 @@ class CrawlPlanner:
             self.limited_setpoints.append((cmd, rates))
         return plan
 
+    def _speed_limited(self, t: float, cmd: tuple[float, float, float]) -> tuple[float, float, float]:
+        """The set-point with its horizontal speed clipped to ``set_point_speed_max_mps`` (the yaw rate as given);
+        notes the first time [s] it clipped and the largest speed asked for."""
+        vx, vy, wz = cmd
+        speed = math.hypot(vx, vy)
+        v_max = self.p.set_point_speed_max_mps
+        if speed <= v_max:
+            return cmd
+        if self.clipped_since is None:
+            self.clipped_since = t
+            log.warning("set-point %.3f m/s clipped to the crawl's largest speed %.3f m/s (t=%.2f s)", speed, v_max, t)
+        self.clipped_speed = max(self.clipped_speed, speed)
+        k = v_max / speed
+        return (vx * k, vy * k, wz)
+
     @property
     def warnings(self) -> tuple[str, ...]:
-        """What the user should know of the run so far: set-points faster than the crawl steps (the first, and
-        how many)."""
-        if not self.limited_setpoints:
-            return ()
-        (vx, vy, wz), (rx, ry, rz) = self.limited_setpoints[0]
-        n = len(self.limited_setpoints)
-        return (
-            f"set-point (vx, vy, yaw_rate) = ({vx:g} m/s, {vy:g} m/s, {wz:g} rad/s) is faster than the crawl steps: "
-            f"planned at ({rx:.3g} m/s, {ry:.3g} m/s, {rz:.3g} rad/s) (controller.stepping.cycle_time_min_s = "
-            f"{self.sp.cycle_time_min_s:g} s)" + (f"; {n} such set-points in the run" if n > 1 else ""),
-        )
+        """What the user should know of the run so far: a set-point speed clipped to the largest, set-points
+        faster than the crawl steps (the first, and how many)."""
+        out = []
+        if self.clipped_since is not None:
+            out.append(
+                f"set-point speed {self.clipped_speed:.3f} m/s clipped to this robot's largest crawl speed "
+                f"{self.p.set_point_speed_max_mps:.3f} m/s (controller.set_point_speed_max_mps) from "
+                f"t={self.clipped_since:.2f} s"
+            )
+        if self.limited_setpoints:
+            (vx, vy, wz), (rx, ry, rz) = self.limited_setpoints[0]
+            n = len(self.limited_setpoints)
+            out.append(
+                f"set-point (vx, vy, yaw_rate) = ({vx:.3g} m/s, {vy:.3g} m/s, {wz:.3g} rad/s) is faster than the crawl "
+                f"steps: planned at ({rx:.3g} m/s, {ry:.3g} m/s, {rz:.3g} rad/s) (controller.stepping.cycle_time_min_s "
+                f"= {self.sp.cycle_time_min_s:g} s)" + (f"; {n} such set-points in the run" if n > 1 else "")
+            )
+        return tuple(out)
 
     # -- events -------------------------------------------------------------------------------------------
     def _start_body_motion(self, t: float, st: RobotState) -> None:
@@ -619,7 +643,7 @@ class CrawlPlanner:
         the stair mode)."""
         self._swing_ref = None
         self._map = map_view
-        cmd = command.as_tuple()
+        cmd = self._speed_limited(t, command.as_tuple())
         moving = not command.is_zero
         dt = 0.0 if self.t_last is None else t - self.t_last
         self.yaw_des = integrate_heading(self.yaw_des, cmd[2], dt, yaw_of(st.R_WB), self._heading_lead_max)

@@ -62,9 +62,9 @@ __all__ = [
     "scale_params",
 ]
 
-# The fastest set-point HyQ has crawled blind on flat ground in our runs (README, "Other robots"); another
-# robot's is this at its Froude-equal speed, sqrt(lambda) times it.
-HYQ_MAX_CRAWL_SPEED_MPS = 0.15
+# The fastest set-point speed HyQ crawls at (controller.set_point_speed_max_mps; README, "The crawl"); another
+# robot's is this at its Froude-equal speed, sqrt(lambda) times it (the parameter's unit, m/s, scales so).
+HYQ_MAX_CRAWL_SPEED_MPS = ControllerParams().set_point_speed_max_mps
 
 # hardware timings: not scaled with the robot's size
 _NOT_SCALED = frozenset({"trunk_rate_hz", "fault_timeout_s", "map_timeout_s"})
@@ -343,5 +343,6 @@ def controller_params(
 
 
 def max_crawl_speed(robot: RobotModel) -> float:
-    """[m/s] the fastest set-point speed the robot is asked to crawl at: HyQ's at the Froude-equal speed."""
-    return HYQ_MAX_CRAWL_SPEED_MPS * math.sqrt(robot_scale(robot).length)
+    """[m/s] the fastest set-point speed the robot crawls at (``controller.set_point_speed_max_mps``): HyQ's
+    (:data:`HYQ_MAX_CRAWL_SPEED_MPS`) at the Froude-equal speed."""
+    return controller_defaults(robot).set_point_speed_max_mps

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,10 +17,9 @@ from typing import Any
 import numpy as np
 
 from quadcrawl.controller import Controller, build_controller
-from quadcrawl.interface import Command
-from quadcrawl.robot.gait import controller_params, is_reference, max_crawl_speed
+from quadcrawl.robot.gait import controller_params
 from quadcrawl.robot.model import RobotModel
-from quadcrawl.sim.loop import ClosedLoop, CommandSource, FallCheck, GoalCheck, Observer, Progress, scenario_commands
+from quadcrawl.sim.loop import ClosedLoop, FallCheck, GoalCheck, Observer, Progress, scenario_commands
 from quadcrawl.sim.metrics import MetricsRecorder
 from quadcrawl.sim.scenario import Scenario
 from quadcrawl.sim.scenario.model import scenario_error
@@ -62,54 +60,8 @@ def scenario_controller(scenario: Scenario, robot: RobotModel | None = None) -> 
     return build_controller(params, robot=robot, perception_mode=perception.mode, map_age_s=perception.map_age_s)
 
 
-class _SpeedLimit:
-    """The set-point's horizontal speed clipped to ``v_max`` [m/s] (the robot's largest crawl speed); records
-    the first time it clipped and the largest speed asked for."""
-
-    def __init__(self, source: CommandSource, v_max: float) -> None:
-        self.source, self.v_max = source, v_max
-        self.first_t: float | None = None
-        self.asked = 0.0
-        self._last: tuple[Command | None, Command | None] = (None, None)  # (asked, given): built once per change
-
-    def __call__(self, t: float) -> Command:
-        cmd = self.source(t)
-        if cmd is self._last[0]:
-            return self._last[1]  # type: ignore[return-value]
-        given = self._clip(cmd, t)
-        self._last = (cmd, given)
-        return given
-
-    def _clip(self, cmd: Command, t: float) -> Command:
-        speed = math.hypot(cmd.vx, cmd.vy)
-        if speed <= self.v_max:
-            return cmd
-        if self.first_t is None:
-            self.first_t = t
-            log.warning(
-                "set-point %.3f m/s clipped to the robot's largest crawl speed %.3f m/s (from t=%.2f s)",
-                speed,
-                self.v_max,
-                t,
-            )
-        self.asked = max(self.asked, speed)
-        k = self.v_max / speed
-        return Command(cmd.vx * k, cmd.vy * k, cmd.yaw_rate)
-
-    def warning(self) -> str | None:
-        if self.first_t is None:
-            return None
-        return (
-            f"set-point speed {self.asked:.3f} m/s clipped to this robot's largest crawl speed {self.v_max:.3f} m/s "
-            f"(HyQ's scaled to its legs) from t={self.first_t:.2f} s"
-        )
-
-
 def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
-    """Simulate ``scenario`` for its duration (or until it falls / reaches the goal) and measure it.
-
-    A robot other than HyQ crawls at most at its largest crawl speed (:func:`~quadcrawl.robot.gait.max_crawl_speed`):
-    a faster set-point is clipped to it, with a warning in the log and the metrics."""
+    """Simulate ``scenario`` for its duration (or until it falls / reaches the goal) and measure it."""
     opts = options or RunOptions()
     out = Path(opts.out_dir) if opts.out_dir is not None else None
     if out is not None:
@@ -132,13 +84,7 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
         observers.append(RerunRecorder(opts.rerun_path))
     if opts.progress is not None:
         observers.append(Progress(opts.progress))
-    commands = scenario_commands(scenario, ctrl)
-    limit = None
-    if not is_reference(ctrl.robot):
-        commands = limit = _SpeedLimit(commands, max_crawl_speed(ctrl.robot))
-    ClosedLoop(world, ctrl, commands).run(scenario.duration_s, observers)
-    if limit is not None and limit.warning() is not None:
-        recorder.metrics["warnings"].append(limit.warning())
+    ClosedLoop(world, ctrl, scenario_commands(scenario, ctrl)).run(scenario.duration_s, observers)
     if out is not None:
         (out / "metrics.json").write_text(json.dumps(recorder.metrics, indent=2) + "\n")
         if opts.write_log:
