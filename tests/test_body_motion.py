@@ -4,6 +4,8 @@ eqs. (1)-(2) on known planes, Euler-rate kinematics against finite differences, 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -97,6 +99,29 @@ def test_yaw_from_ipsilateral_feet(yaw: float) -> None:
     feet[:, :2] = RECT @ _rot2(yaw).T + np.array([2.0, -1.0])
     feet[:, 2] = [0.01, -0.02, 0.03, 0.0]  # heights do not matter
     assert yaw_from_ipsilateral_feet(feet) == pytest.approx(yaw, abs=1e-12)
+
+
+@pytest.mark.parametrize("quadrant", [0, 1, 2, 3])
+@pytest.mark.parametrize("yaw", [0.0, 0.3, -0.9, 2.5, -3.0])
+def test_yaw_from_ipsilateral_feet_in_every_quadrant_of_travel(yaw: float, quadrant: int) -> None:
+    """The rule seen facing the way of travel gives the trunk's own yaw back for a rectangle of feet, wrapped."""
+    feet = np.zeros((4, 3))
+    feet[:, :2] = RECT @ _rot2(yaw).T + np.array([2.0, -1.0])
+    got = yaw_from_ipsilateral_feet(feet, quadrant)
+    assert math.remainder(got - yaw, 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
+    assert -math.pi <= got < math.pi
+
+
+def test_yaw_from_ipsilateral_feet_sideways_ignores_one_pair_having_stepped() -> None:
+    """Walking left, the front pair has stepped 0.2 m left and the hind pair not yet: the robot's hind-to-front
+    lines tilt by atan(0.2 / 0.74) (the forward rule's answer), the lines across the travel do not."""
+    feet = np.zeros((4, 3))
+    feet[:, :2] = RECT
+    feet[[LF, RF], 1] += 0.2
+    length = float(feet[LF, 0] - feet[LH, 0])
+    assert yaw_from_ipsilateral_feet(feet, 0) == pytest.approx(math.atan2(0.2, length), abs=1e-12)
+    assert yaw_from_ipsilateral_feet(feet, 1) == pytest.approx(0.0, abs=1e-12)
+    assert yaw_from_ipsilateral_feet(feet, 3) == pytest.approx(0.0, abs=1e-12)
 
 
 def test_yaw_from_ipsilateral_feet_averages_the_two_sides() -> None:

@@ -117,10 +117,24 @@ def test_flat_full() -> None:
 
 @pytest.mark.slow
 def test_sideways() -> None:
-    m = run("sideways").metrics
+    res = run("sideways")
+    m = res.metrics
     assert_healthy(m)
     assert m["final_pose"]["y"] >= 1.4
     assert abs(m["final_pose"]["x"]) < 0.3
+    yaw = np.degrees(np.unwrap(res.series["rpy"][:, 2]))
+    assert np.ptp(yaw) < 5.0  # 2.4 deg measured; 17.3 deg on main at 6e70be0
+
+
+def test_sideways_keeps_its_heading() -> None:
+    """Sideways at 0.1 m/s: Fig. 4's yaw rule seen facing the way of travel keeps the trunk within a few degrees of
+    its heading (2.5 deg peak to peak measured). The robot's own hind-to-front lines tilt while one pair has stepped
+    and the other not: on main at 6e70be0 the trunk swung 25.5 deg peak to peak in these 16 s."""
+    res = run("sideways", 16.0, ("command.vy=0.1",))
+    assert_healthy(res.metrics)
+    yaw = np.degrees(np.unwrap(res.series["rpy"][:, 2]))
+    assert np.ptp(yaw) < 4.0
+    assert res.metrics["final_pose"]["y"] >= 1.3
 
 
 @pytest.mark.slow

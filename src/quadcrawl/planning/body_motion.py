@@ -48,6 +48,9 @@ standing still is outside the cone, no duration helps)."""
 # Leg indices in quadcrawl's order LEGS = (LF, RF, LH, RH).
 LF, RF, LH, RH = 0, 1, 2, 3
 _DIAGONAL_OF = {LF: RH, RH: LF, RF: LH, LH: RF}
+# the legs at the front-left, front-right, hind-left and hind-right places seen facing the way of travel, per
+# quadrant (0 forward, 1 left, 2 backward, 3 right): each place turned by the quadrant's quarter turns
+_TRAVEL_LEGS = ((LF, RF, LH, RH), (LH, LF, RH, RF), (RH, LH, RF, LF), (RF, RH, LF, LH))
 
 
 def diagonal_legs(swing_leg: int) -> tuple[int, int]:
@@ -122,11 +125,23 @@ def _closest_in_triangle(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return best
 
 
-def yaw_from_ipsilateral_feet(feet: np.ndarray) -> float:
+def yaw_from_ipsilateral_feet(feet: np.ndarray, travel_quadrant: int = 0) -> float:
     """Target yaw [rad] (Fig. 4 right): the heading of v_avg, the mean of the hind-to-front lines of the
-    left (LH->LF) and the right (RH->RF) feet, in the world X-Y plane."""
-    v = (feet[LF, :2] - feet[LH, :2]) + (feet[RF, :2] - feet[RH, :2])
-    return float(np.arctan2(v[1], v[0]))
+    left (LH->LF) and the right (RH->RF) feet, in the world X-Y plane.
+
+    Ours, for travel in another quadrant (1 left, 2 backward, 3 right: quarter turns counter-clockwise), the
+    rule in the frame of travel: "front", "hind", "left" and "right" are the legs' places seen facing the way the
+    robot goes (to the left: LH, RH, LF, RF), and the trunk's yaw is v_avg's heading less the quarter turns.
+    Sideways, the robot's own lines tilt while one pair has stepped and the other not, and the trunk swung
+    10-16 deg either way of the heading in 40 s at 0.05-0.1 m/s; the lines across the travel stay parallel."""
+    q = travel_quadrant % 4
+    if q == 0:
+        v = (feet[LF, :2] - feet[LH, :2]) + (feet[RF, :2] - feet[RH, :2])
+        return float(np.arctan2(v[1], v[0]))
+    lf, rf, lh, rh = _TRAVEL_LEGS[q]
+    v = (feet[lf, :2] - feet[lh, :2]) + (feet[rf, :2] - feet[rh, :2])
+    yaw = float(np.arctan2(v[1], v[0])) - 0.5 * math.pi * q
+    return (yaw + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def robot_height(feet_stance: np.ndarray, com: np.ndarray, normal: np.ndarray) -> float:

@@ -259,7 +259,7 @@ class CrawlPlanner:
             shifted = self.zmp.target(com_tg, self.plane.height_at(float(proj[0]), float(proj[1])))
             self.zmp_offset, com_tg = shifted[:2] - com_tg[:2], shifted  # the footholds refer to the ZMP (ours)
         com_tg[2] += self._step_back_rise(st)
-        yaw_tg = yaw_from_ipsilateral_feet(feet)  # Fig. 4 right
+        yaw_tg = yaw_from_ipsilateral_feet(feet, self.travel_quadrant)  # Fig. 4 right
         rpy_now = matrix_to_rpy(st.R_WB)
         roll, pitch = terrain_roll_pitch(self.plane.normal, yaw_tg)  # the plane's, about the target heading
         if self.stairs_active:  # ours: the front legs' HFE meets its limit on a flight with the trunk at its slope
