@@ -9,8 +9,10 @@ seeded courses, each validated like a user's file and run headless. The kind cyc
 starting 0.8-1.4 m before the first element, at (x, y) offsets of +-2 cm and a heading of +-2 deg. With
 ``--kind ramp-22``: the built-in 22 deg ramp from perturbed starts (start, CoM margin, step height). Prints one
 JSON line per course and the success rate as the last line. tests/test_rough_courses.py runs some of them.
+With ``--travel backward|left|right`` the robot crosses the same course facing away from the goal (at -vx) or
+sideways (at vy = +-vx, its start heading turned by -+90 deg).
 
-    python benchmarks/rough_courses.py --count 40 --first-seed 0 [--kind KIND] [--json]
+    python benchmarks/rough_courses.py --count 40 --first-seed 0 [--kind KIND] [--travel TRAVEL] [--json]
 """
 
 from __future__ import annotations
@@ -96,6 +98,27 @@ def ramp_start(seed: int) -> dict:
     return table
 
 
+# the start heading [deg] and the set-point's (vx, vy) per unit of speed that cross a course along +x
+TRAVELS = {
+    "forward": (0.0, (1.0, 0.0)),
+    "backward": (180.0, (-1.0, 0.0)),
+    "left": (-90.0, (0.0, 1.0)),
+    "right": (90.0, (0.0, -1.0)),
+}
+
+
+def travelled(table: dict, travel: str) -> dict:
+    """``table`` crossed with the robot facing the way ``travel`` says (one of :data:`TRAVELS`): the start heading
+    turned, the set-point's speed along the robot's own axis for that way, the course and the goal as they are."""
+    if travel == "forward":
+        return table
+    turn, (kx, ky) = TRAVELS[travel]
+    speed = table["command"]["vx"]
+    start = {**table["start"], "yaw_deg": round(table["start"]["yaw_deg"] + turn, 1)}
+    command = {**table["command"], "vx": kx * speed, "vy": ky * speed}
+    return {**table, "name": f"{table['name']}-{travel}", "start": start, "command": command}
+
+
 def run_course(table: dict) -> dict:
     """The metrics of one course (a scenario dict)."""
     return run_table(table)
@@ -103,13 +126,18 @@ def run_course(table: dict) -> dict:
 
 def main() -> None:
     ap = seed_parser(__doc__, (*KINDS, RAMP_START_KIND), 10, "courses")
+    ap.add_argument("--travel", choices=tuple(TRAVELS), default="forward", help="the way the robot faces")
     args = ap.parse_args()
-    make = ramp_start if args.kind == RAMP_START_KIND else rough_course
+    base = ramp_start if args.kind == RAMP_START_KIND else rough_course
+
+    def make(seed: int) -> dict:
+        return travelled(base(seed), args.travel)
 
     def row(seed: int, table: dict, m: dict) -> dict:
         return {
             "terrain": table["terrain"],
             "vx": table["command"]["vx"],
+            "vy": table["command"].get("vy", 0.0),
             "start": table["start"],
             "controller": table.get("controller"),
             "time_to_goal_s": m["time_to_goal_s"],

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from rough_courses import rough_course, run_course, stairs  # benchmarks/rough_courses.py (pytest pythonpath)
+from rough_courses import rough_course, run_course, stairs, travelled  # benchmarks/ (pytest pythonpath)
 
 from quadcrawl.planning.body_motion import inside_triangle, support_triangle_target
 
@@ -31,6 +31,36 @@ def test_blind_stairs_at_a_slow_set_point_reach_the_top() -> None:
 def test_generated_rough_courses_reach_their_goals(seed: int) -> None:
     m = run_course(rough_course(seed))
     assert m["success"] is True and m["fell"] is False, (rough_course(seed), m["warnings"])
+
+
+def test_a_course_travelled_backwards_or_sideways() -> None:
+    """The same course, the start heading turned and the set-point along the robot's own axis for that way."""
+    table = rough_course(5)
+    vx, yaw = table["command"]["vx"], table["start"]["yaw_deg"]
+    assert travelled(table, "forward") is table
+    for travel, turn, command in (
+        ("backward", 180.0, {"vx": -vx, "vy": 0.0}),
+        ("left", -90.0, {"vx": 0.0, "vy": vx}),
+        ("right", 90.0, {"vx": 0.0, "vy": -vx}),
+    ):
+        t = travelled(table, travel)
+        assert t["terrain"] == table["terrain"] and t["goal"] == table["goal"]
+        assert (
+            t["start"]["yaw_deg"] == pytest.approx(yaw + turn) and t["start"]["position"] == table["start"]["position"]
+        )
+        assert t["command"] == pytest.approx(command)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("travel", ["backward", "left", "right"])
+@pytest.mark.parametrize("seed", range(5000, 5004))
+def test_generated_rough_courses_travelled_backwards_or_sideways(seed: int, travel: str) -> None:
+    """One course of each kind, crossed facing away from the goal or sideways: with the gait sequence, the step
+    reflex's axis, the stair detector and Fig. 4's yaw turned with the travel (session 8), seeds 5000-5011 reached
+    their goals all three ways."""
+    table = travelled(rough_course(seed), travel)
+    m = run_course(table)
+    assert m["success"] is True and m["fell"] is False, (table, m["warnings"])
 
 
 @pytest.mark.slow  # 30 s and 59 s simulated
