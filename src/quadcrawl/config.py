@@ -518,7 +518,8 @@ class ControllerParams(Schema, path="controller"):
     )
     gait_follows_travel: bool = param(
         True,
-        doc="travel backwards or sideways swings the sequence turned with the direction (ours; false: always as given)",
+        doc="travel backwards or sideways turns the gait sequence, the blind swing frame, the stair detector and"
+        " Fig. 4's yaw rule with the direction (ours; false: all as for forward travel)",
     )
     com_margin_m: float = param(
         0.06, unit="m", gt=0.0, doc="d: CoM target distance from the middle of the diagonal (Fig. 6)"

@@ -173,7 +173,8 @@ class CrawlPlanner:
         self._stepped_back = [False] * 4  # whether the leg's last swing stepped back
         self._swing_ref: tuple | None = None  # (swing, ts, swing.reference(ts)) of the current tick
         self.last_cmd: tuple[float, float, float] | None = None
-        self.limited_setpoints: list[tuple[tuple, tuple]] = []  # (set-point, the rates planned) when slower
+        self.limited_setpoints = 0  # set-points (changes of it) the steps made slower than asked
+        self.first_limited: tuple[tuple, tuple] | None = None  # the first of them and the rates planned for it
         self.clipped_since: float | None = None  # [s] when a set-point speed was first clipped
         self.clipped_speed = 0.0  # [m/s] the largest set-point speed clipped
         self.yaw_des = float(yaw)  # [rad] the user's heading: integral of the commanded yaw rate
@@ -199,7 +200,9 @@ class CrawlPlanner:
         self.sm.t_move_body, self.sm.t_swing = T_mb, T_sw
         rates = plan.rates
         if any(abs(r) < abs(c) * (1.0 - _RATE_TOL) for r, c in zip(rates, cmd, strict=True)):
-            self.limited_setpoints.append((cmd, rates))
+            if self.first_limited is None:
+                self.first_limited = (cmd, rates)
+            self.limited_setpoints += 1
         return plan
 
     def _speed_limited(self, t: float, cmd: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -228,9 +231,9 @@ class CrawlPlanner:
                 f"{self.p.set_point_speed_max_mps:.3f} m/s (controller.set_point_speed_max_mps) from "
                 f"t={self.clipped_since:.2f} s"
             )
-        if self.limited_setpoints:
-            (vx, vy, wz), (rx, ry, rz) = self.limited_setpoints[0]
-            n = len(self.limited_setpoints)
+        if self.first_limited is not None:
+            (vx, vy, wz), (rx, ry, rz) = self.first_limited
+            n = self.limited_setpoints
             out.append(
                 f"set-point (vx, vy, yaw_rate) = ({vx:.3g} m/s, {vy:.3g} m/s, {wz:.3g} rad/s) is faster than the crawl "
                 f"steps: planned at ({rx:.3g} m/s, {ry:.3g} m/s, {rz:.3g} rad/s) (controller.stepping.cycle_time_min_s "
