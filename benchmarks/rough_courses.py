@@ -21,7 +21,7 @@ import random
 import tomllib
 from importlib import resources
 
-from seeded_runs import run_seeds, run_table, seed_parser, select_seeds
+from seeded_runs import TRAVELS, run_seeds, run_table, seed_parser, select_seeds, travelled
 
 from quadcrawl.config import ControllerParams
 
@@ -96,27 +96,6 @@ def ramp_start(seed: int) -> dict:
         "stepping": {"step_height_m": round(defaults.stepping.step_height_m * r.uniform(0.85, 1.15), 3)},
     }
     return table
-
-
-# the start heading [deg] and the set-point's (vx, vy) per unit of speed that cross a course along +x
-TRAVELS = {
-    "forward": (0.0, (1.0, 0.0)),
-    "backward": (180.0, (-1.0, 0.0)),
-    "left": (-90.0, (0.0, 1.0)),
-    "right": (90.0, (0.0, -1.0)),
-}
-
-
-def travelled(table: dict, travel: str) -> dict:
-    """``table`` crossed with the robot facing the way ``travel`` says (one of :data:`TRAVELS`): the start heading
-    turned, the set-point's speed along the robot's own axis for that way, the course and the goal as they are."""
-    if travel == "forward":
-        return table
-    turn, (kx, ky) = TRAVELS[travel]
-    speed = table["command"]["vx"]
-    start = {**table["start"], "yaw_deg": round(table["start"]["yaw_deg"] + turn, 1)}
-    command = {**table["command"], "vx": kx * speed, "vy": ky * speed}
-    return {**table, "name": f"{table['name']}-{travel}", "start": start, "command": command}
 
 
 def run_course(table: dict) -> dict:

@@ -13,6 +13,30 @@ from typing import Any
 from quadcrawl.sim.runner import RunOptions, run_scenario
 from quadcrawl.sim.scenario import apply_overrides, parse_scenario
 
+# the start heading [deg] and the set-point's (vx, vy) per unit of speed that cross a course along +x
+TRAVELS = {
+    "forward": (0.0, (1.0, 0.0)),
+    "backward": (180.0, (-1.0, 0.0)),
+    "left": (-90.0, (0.0, 1.0)),
+    "right": (90.0, (0.0, -1.0)),
+}
+
+
+def travelled(table: dict, travel: str) -> dict:
+    """``table`` crossed with the robot facing the way ``travel`` says (one of :data:`TRAVELS`): the start heading
+    turned, the set-point's speed (``command.vx``) along the robot's own axis for that way, the course and the goal
+    as they are. A course followed with waypoints cannot be: the heading follower points the robot's front at
+    them (ValueError)."""
+    if travel == "forward":
+        return table
+    if table["command"].get("waypoints"):
+        raise ValueError(f"{table['name']}: a course followed with waypoints is crossed forward only")
+    turn, (kx, ky) = TRAVELS[travel]
+    speed = table["command"]["vx"]
+    start = {**table["start"], "yaw_deg": round(table["start"]["yaw_deg"] + turn, 1)}
+    command = {**table["command"], "vx": kx * speed, "vy": ky * speed}
+    return {**table, "name": f"{table['name']}-{travel}", "start": start, "command": command}
+
 
 def run_table(table: dict, overrides: Sequence[str] = ()) -> dict:
     """The metrics of one run of a scenario table, with ``--set`` style ``overrides``."""

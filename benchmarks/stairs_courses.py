@@ -10,9 +10,10 @@ validated like a user's file and run headless. The kind cycles with the seed:
 Rises 12-16 cm, treads 40-50 cm, 3-5 steps a flight, set-points 0.05-0.10 m/s, starts 0.8-1.2 m before the
 first step with (x, y) offsets of +-2 cm and a heading of +-2 deg. Perception: ``vision`` with stair mode
 ``auto`` on a clean map, ``auto`` on a degraded one (``--perception`` forces one). Prints one JSON line per
-course and the success rate as the last line.
+course and the success rate as the last line. With ``--travel backward|left|right`` the straight flights (the
+turning ones are followed with waypoints, forward only) are crossed facing away from the goal or sideways.
 
-    python benchmarks/stairs_courses.py --count 20 --first-seed 0 [--kind KIND] [--perception MODE] [--json]
+    python benchmarks/stairs_courses.py --count 20 --first-seed 0 [--kind KIND] [--perception M] [--travel T] [--json]
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from __future__ import annotations
 import math
 import random
 
-from seeded_runs import run_seeds, seed_parser, select_seeds
+from seeded_runs import TRAVELS, run_seeds, seed_parser, select_seeds, travelled
 
 KINDS = ("up-down", "turn-left", "turn-right", "degraded")
 DEGRADATIONS = ("noise_std_m", "drift_m_per_step", "offset_m", "dropout", "latency_s", "xy_drift_m_per_step")
@@ -100,7 +101,10 @@ def stairs_course(seed: int, perception: str | None = None) -> dict:
 def main() -> None:
     ap = seed_parser(__doc__, KINDS, 8, "courses")
     ap.add_argument("--perception", choices=("blind", "vision", "auto"), help="force this perception mode")
+    ap.add_argument("--travel", choices=tuple(TRAVELS), default="forward", help="the way the robot faces")
     args = ap.parse_args()
+    if args.travel != "forward" and args.kind in ("turn-left", "turn-right"):
+        ap.error(f"--travel {args.travel}: the turning flights are followed with waypoints, forward only")
 
     def row(seed: int, table: dict, m: dict) -> dict:
         return {
@@ -115,7 +119,11 @@ def main() -> None:
         }
 
     seeds = select_seeds(args.first_seed, args.count, KINDS, args.kind)
-    run_seeds(seeds, lambda seed: stairs_course(seed, args.perception), row, "courses", args.json)
+    if args.travel != "forward":  # the straight flights only (the turning ones are followed with waypoints)
+        seeds = [s for s in seeds if KINDS[s % len(KINDS)] not in ("turn-left", "turn-right")]
+    run_seeds(
+        seeds, lambda seed: travelled(stairs_course(seed, args.perception), args.travel), row, "courses", args.json
+    )
 
 
 if __name__ == "__main__":

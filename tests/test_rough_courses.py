@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from rough_courses import rough_course, run_course, stairs, travelled  # benchmarks/ (pytest pythonpath)
+from rough_courses import rough_course, run_course, stairs  # benchmarks/ (pytest pythonpath)
+from seeded_runs import travelled
 
 from quadcrawl.planning.body_motion import inside_triangle, support_triangle_target
 
@@ -49,6 +50,8 @@ def test_a_course_travelled_backwards_or_sideways() -> None:
             t["start"]["yaw_deg"] == pytest.approx(yaw + turn) and t["start"]["position"] == table["start"]["position"]
         )
         assert t["command"] == pytest.approx(command)
+    with pytest.raises(ValueError, match="waypoints"):  # the heading follower points the robot's front at them
+        travelled({**table, "command": {"vx": 0.1, "waypoints": [[1.0, 0.0]]}}, "backward")
 
 
 @pytest.mark.slow
