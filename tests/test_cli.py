@@ -59,6 +59,16 @@ def test_run_stand_json(tmp_path, capsys) -> None:
     assert "SUCCESS" in out  # the human summary comes before the JSON line
 
 
+def test_run_out_that_cannot_be_a_folder_names_the_option(tmp_path, capsys) -> None:
+    """--out on an existing file: exit 2, one line naming --out and the path, before simulating."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    assert main(["run", "stand", "--duration", "0.1", "--out", str(blocker)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("quadcrawl: error: --out: cannot create the folder") and str(blocker) in err
+    assert len(err.splitlines()) == 1
+
+
 def test_run_default_out_and_quiet(tmp_path, capsys) -> None:
     rc, out, _ = run_cli(["run", "stand", "--duration", "0.2", "--quiet", "--seed", "4"], capsys)
     assert rc == 0

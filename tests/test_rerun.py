@@ -143,6 +143,11 @@ def test_cli_rerun_flag_errors(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert "rerun-sdk is not installed" in err and "quadcrawl[rerun]" in err
     assert not (tmp_path / "metrics.json").exists()
+    monkeypatch.delitem(sys.modules, "rerun")
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")  # a file where the recording's folder should be
+    assert main(["run", "stand", "--duration", "0.1", "--out", str(tmp_path), "--rerun", str(blocker / "x.rrd")]) == 2
+    assert "--rerun: cannot create the folder" in capsys.readouterr().err
 
 
 @pytest.mark.slow

@@ -186,6 +186,15 @@ def _summary(m: dict) -> str:
     return "\n".join(lines)
 
 
+def _make_dir(option: str, path: Path) -> None:
+    """Create the folder ``path`` (and its parents) for ``option``'s output, or raise a QuadcrawlError naming the
+    option, the path and why not."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise QuadcrawlError(f"{option}: cannot create the folder {str(path)!r}: {exc.strerror or exc}") from exc
+
+
 def _cmd_run(args) -> int:
     from quadcrawl.sim.runner import RunOptions, run_scenario
 
@@ -199,6 +208,9 @@ def _cmd_run(args) -> int:
         require_rerun()  # before simulating: exit 2 when rerun-sdk is missing
     if not (math.isfinite(args.video_speed) and args.video_speed > 0.0):
         raise QuadcrawlError(f"--video-speed: must be a number > 0, got {args.video_speed!r}")
+    _make_dir("--out", out)  # before simulating: a path that cannot be written names its option
+    if args.rerun is not None:
+        _make_dir("--rerun", args.rerun.parent)
     progress = None
     if not args.quiet and sys.stderr.isatty():
         progress = _Progress(scn.name)
