@@ -14,7 +14,7 @@ from quadcrawl.cli import main
 from quadcrawl.config import ControllerParams
 from quadcrawl.errors import ConfigError, ScenarioError
 from quadcrawl.robot.description import LEGS, load_description
-from quadcrawl.robot.gait import controller_defaults, controller_params, max_crawl_speed, robot_scale
+from quadcrawl.robot.gait import controller_defaults, controller_params, robot_scale
 from quadcrawl.robot.model import LegKinematics, RobotModel
 from quadcrawl.robot.robots import BUILTIN_ROBOTS, RobotSpec, example_robot_data_file
 from quadcrawl.sim.runner import RunOptions, run_scenario
@@ -81,7 +81,7 @@ def test_scaled_stance_is_reachable_and_on_the_ground(name):
     assert p.kp_joint == pytest.approx(400.0 * scale.mass * scale.length)
     assert p.stepping.cycle_time_min_s == pytest.approx(2.0 * np.sqrt(scale.length))
     assert p.trunk_rate_hz == 250.0
-    assert max_crawl_speed(robot) == pytest.approx(0.15 * np.sqrt(scale.length))
+    assert p.set_point_speed_max_mps == pytest.approx(0.15 * np.sqrt(scale.length))  # HyQ's at the Froude-equal speed
 
 
 def test_user_table_overrides_the_scaled_defaults():

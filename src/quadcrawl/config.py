@@ -127,8 +127,9 @@ HYQ_STEPPING = SteppingParams(
     # 2.0 s, not 0.8: HyQ's phases cannot be as short as eq. (9) asks of a fast set-point (a body motion at the
     # friction limit, a swing at its speed limits). With 0.8 s, 30 s on flat ground at 0.22-0.3 m/s walked 4.35,
     # 4.26, 1.61 and 1.75 m (0.25: 418 ticks of clipped torque, 0.27 and 0.3: 28-38 slips), a turn in place at
-    # 0.5 rad/s fell; with 2.0 s, 0.3 and 0.5 m/s walked 4.47 and 4.51 m (3-4 clipped ticks, no slip), -0.3 m/s
-    # 4.55 m, 0.5 and 1.0 rad/s turned without a slip. No built-in, course or benchmark asks for a cycle this short.
+    # 0.5 rad/s fell; with 2.0 s (before set_point_speed_max_mps clipped them), 0.3 and 0.5 m/s walked 4.47 and
+    # 4.51 m (3-4 clipped ticks, no slip), -0.3 m/s 4.55 m, 0.5 and 1.0 rad/s turned without a slip. No built-in,
+    # course or benchmark asks for a cycle this short.
     cycle_time_min_s=2.0,
     stance_offset_x_m=0.0,
     stance_offset_y_m=0.12,

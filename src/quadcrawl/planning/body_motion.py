@@ -21,6 +21,7 @@ import numpy as np
 from quadcrawl.estimation.terrain_plane import PlaneFit
 from quadcrawl.mathx.quintic import Quintic
 from quadcrawl.mathx.rotations import rpy_matrix_from_sincos
+from quadcrawl.planning.state_machine import sequence_for_quadrant
 
 __all__ = [
     "QUINTIC_PEAK_ACCELERATION",
@@ -48,9 +49,6 @@ standing still is outside the cone, no duration helps)."""
 # Leg indices in quadcrawl's order LEGS = (LF, RF, LH, RH).
 LF, RF, LH, RH = 0, 1, 2, 3
 _DIAGONAL_OF = {LF: RH, RH: LF, RF: LH, LH: RF}
-# the legs at the front-left, front-right, hind-left and hind-right places seen facing the way of travel, per
-# quadrant (0 forward, 1 left, 2 backward, 3 right): each place turned by the quadrant's quarter turns
-_TRAVEL_LEGS = ((LF, RF, LH, RH), (LH, LF, RH, RF), (RH, LH, RF, LF), (RF, RH, LF, LH))
 
 
 def diagonal_legs(swing_leg: int) -> tuple[int, int]:
@@ -138,7 +136,7 @@ def yaw_from_ipsilateral_feet(feet: np.ndarray, travel_quadrant: int = 0) -> flo
     if q == 0:
         v = (feet[LF, :2] - feet[LH, :2]) + (feet[RF, :2] - feet[RH, :2])
         return float(np.arctan2(v[1], v[0]))
-    lf, rf, lh, rh = _TRAVEL_LEGS[q]
+    lf, rf, lh, rh = sequence_for_quadrant((LF, RF, LH, RH), q)  # the legs at those places, facing the travel
     v = (feet[lf, :2] - feet[lh, :2]) + (feet[rf, :2] - feet[rh, :2])
     yaw = float(np.arctan2(v[1], v[0])) - 0.5 * math.pi * q
     return (yaw + math.pi) % (2.0 * math.pi) - math.pi

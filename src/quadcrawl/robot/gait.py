@@ -50,21 +50,15 @@ from quadcrawl.robot.model import LegKinematics, RobotModel
 from quadcrawl.schema import ErrorFactory, Schema, from_table
 
 __all__ = [
-    "HYQ_MAX_CRAWL_SPEED_MPS",
     "NominalStance",
     "RobotScale",
     "controller_defaults",
     "controller_params",
     "is_reference",
-    "max_crawl_speed",
     "nominal_stance",
     "robot_scale",
     "scale_params",
 ]
-
-# The fastest set-point speed HyQ crawls at (controller.set_point_speed_max_mps; README, "The crawl"); another
-# robot's is this at its Froude-equal speed, sqrt(lambda) times it (the parameter's unit, m/s, scales so).
-HYQ_MAX_CRAWL_SPEED_MPS = ControllerParams().set_point_speed_max_mps
 
 # hardware timings: not scaled with the robot's size
 _NOT_SCALED = frozenset({"trunk_rate_hz", "fault_timeout_s", "map_timeout_s"})
@@ -340,9 +334,3 @@ def controller_params(
     if not table:
         return base
     return from_table(ControllerParams, canonical_table(table, path=path, error=error), path, error=error, base=base)
-
-
-def max_crawl_speed(robot: RobotModel) -> float:
-    """[m/s] the fastest set-point speed the robot crawls at (``controller.set_point_speed_max_mps``): HyQ's
-    (:data:`HYQ_MAX_CRAWL_SPEED_MPS`) at the Froude-equal speed."""
-    return controller_defaults(robot).set_point_speed_max_mps
