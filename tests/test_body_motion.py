@@ -124,6 +124,35 @@ def test_yaw_from_ipsilateral_feet_sideways_ignores_one_pair_having_stepped() ->
     assert yaw_from_ipsilateral_feet(feet, 3) == pytest.approx(0.0, abs=1e-12)
 
 
+@pytest.mark.parametrize("yaw", [0.0, -0.785, 2.0])
+def test_yaw_from_ipsilateral_feet_taken_from_their_origins_ignores_the_com_path(yaw: float) -> None:
+    """A diagonal crawl: each foot planned at the same place of a rectangle turned by ``yaw`` about the CoM of
+    its own lift-off, the CoM having moved 0.06 m along and 0.06 m across the heading between lift-offs (in
+    the order RH, RF, LH, LF). The lines through the feet themselves tilt by the CoM's path across them; taken
+    from their origins the rule gives ``yaw`` back, in every quadrant."""
+    step = _rot2(yaw) @ np.array([0.06, 0.06])
+    origins = np.zeros((4, 2))
+    for n, leg in enumerate((RH, RF, LH, LF)):
+        origins[leg] = np.array([1.0, -2.0]) + n * step
+    feet = np.zeros((4, 3))
+    feet[:, :2] = RECT @ _rot2(yaw).T + origins
+    assert abs(math.remainder(yaw_from_ipsilateral_feet(feet) - yaw, 2 * math.pi)) > math.radians(3.0)
+    for quadrant in range(4):
+        got = yaw_from_ipsilateral_feet(feet, quadrant, origins)
+        assert math.remainder(got - yaw, 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_yaw_from_ipsilateral_feet_from_their_origins_still_sees_a_foot_moved() -> None:
+    """A foot set 0.1 m off its planned place (here LF, to the left) turns the target as the paper's rule does
+    for a rectangle of feet at one origin."""
+    origins = np.tile([0.5, 0.2], (4, 1))
+    feet = np.zeros((4, 3))
+    feet[:, :2] = RECT + origins
+    feet[LF, 1] += 0.1
+    assert yaw_from_ipsilateral_feet(feet, 0, origins) == pytest.approx(yaw_from_ipsilateral_feet(feet), abs=1e-12)
+    assert yaw_from_ipsilateral_feet(feet, 0, origins) == pytest.approx(math.atan2(0.1, 4 * HALF_L), abs=1e-12)
+
+
 def test_yaw_from_ipsilateral_feet_averages_the_two_sides() -> None:
     """Left line heading +a, right line heading -a (same length): the average line heads along X."""
     a = 0.2

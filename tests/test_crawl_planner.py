@@ -217,7 +217,8 @@ def test_no_haptic_touchdown_at_the_apex_of_a_slow_swing() -> None:
 
 def test_a_missed_reflex_is_done_at_the_legs_next_swing() -> None:
     """An impact in swing-down (the foot runs into a riser just before touchdown) is not answered at once; the
-    leg's next swing starts with the reflex: straight up by r_z from the lift-off foot (V-C)."""
+    leg's next swing starts with the reflex (V-C): up by r_z from the lift-off foot, and back by ``back_min_m``
+    (the foot stands where the impact left it, against the riser; ceb34fb lifted it straight up)."""
     params = ControllerParams()
     crawl = SyntheticCrawl(params)
 
@@ -231,10 +232,13 @@ def test_a_missed_reflex_is_done_at_the_legs_next_swing() -> None:
     assert pl.step_reflex.count >= 1
     reflex_liftoffs = [(t, leg, sw) for t, leg, sw in crawl.liftoffs if isinstance(sw, StepReflexTrajectory)]
     assert reflex_liftoffs and reflex_liftoffs[0][1] == RF
-    # the scheduled reflex starts at the lift-off foot and retracts by r_z along the swing frame's Z (r_x = 0)
+    # the scheduled reflex starts at the lift-off foot and retracts by r_z along the swing frame's Z and by
+    # back_min_m against its X (r_x = 0)
     sw = reflex_liftoffs[0][2]
     p_start, _, _ = sw.reference(0.0)
-    np.testing.assert_allclose(sw.p_up - p_start, params.step_reflex.height_m * sw.R[:, 2], atol=1e-12)
+    rfx = params.step_reflex
+    assert rfx.back_min_m > 0.0
+    np.testing.assert_allclose(sw.p_up - p_start, sw.R @ [-rfx.back_min_m, 0.0, rfx.height_m], atol=1e-12)
     # and it was RF's first swing after the missed impact: the swings of RF are the normal one, then the reflex
     rf_swings = [sw for _, leg, sw in crawl.liftoffs if leg == RF]
     assert isinstance(rf_swings[0], SwingTrajectory) and isinstance(rf_swings[1], StepReflexTrajectory)

@@ -123,7 +123,7 @@ def _closest_in_triangle(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return best
 
 
-def yaw_from_ipsilateral_feet(feet: np.ndarray, travel_quadrant: int = 0) -> float:
+def yaw_from_ipsilateral_feet(feet: np.ndarray, travel_quadrant: int = 0, origins: np.ndarray | None = None) -> float:
     """Target yaw [rad] (Fig. 4 right): the heading of v_avg, the mean of the hind-to-front lines of the
     left (LH->LF) and the right (RH->RF) feet, in the world X-Y plane.
 
@@ -131,13 +131,25 @@ def yaw_from_ipsilateral_feet(feet: np.ndarray, travel_quadrant: int = 0) -> flo
     rule in the frame of travel: "front", "hind", "left" and "right" are the legs' places seen facing the way the
     robot goes (to the left: LH, RH, LF, RF), and the trunk's yaw is v_avg's heading less the quarter turns.
     Sideways, the robot's own lines tilt while one pair has stepped and the other not, and the trunk swung
-    10-16 deg either way of the heading in 40 s at 0.05-0.1 m/s; the lines across the travel stay parallel."""
+    10-16 deg either way of the heading in 40 s at 0.05-0.1 m/s; the lines across the travel stay parallel.
+
+    Ours, ``origins`` (4, 2) [m]: each foot is taken from the point its foothold was planned from (the CoM at
+    its lift-off), not from the world's origin. In a crawl the CoM moves between one leg's lift-off and the
+    next, so the lines through the feet themselves also carry the CoM's path: along the travel that only
+    lengthens or shortens them, but a set-point with a part across the travel (45 deg off the heading) tilted
+    them by 10 deg and more, one way after one pair had stepped and the other way after the other. The trunk
+    sat 6-10 deg off its heading, the feet lagged their hips and reached their workspace's edge (11 height
+    reflexes in 40 s on flat ground), and ``stairs`` fell three times in four climbed with the trunk turned
+    30-135 deg from the flight (the set-point along it). From their
+    origins the lines are the pattern the footholds were planned in, moved by whatever put a foot elsewhere
+    (a touchdown early or late, a slip, the map)."""
+    xy = feet[:, :2] if origins is None else feet[:, :2] - origins
     q = travel_quadrant % 4
     if q == 0:
-        v = (feet[LF, :2] - feet[LH, :2]) + (feet[RF, :2] - feet[RH, :2])
+        v = (xy[LF] - xy[LH]) + (xy[RF] - xy[RH])
         return float(np.arctan2(v[1], v[0]))
     lf, rf, lh, rh = sequence_for_quadrant((LF, RF, LH, RH), q)  # the legs at those places, facing the travel
-    v = (feet[lf, :2] - feet[lh, :2]) + (feet[rf, :2] - feet[rh, :2])
+    v = (xy[lf] - xy[lh]) + (xy[rf] - xy[rh])
     yaw = float(np.arctan2(v[1], v[0])) - 0.5 * math.pi * q
     return (yaw + math.pi) % (2.0 * math.pi) - math.pi
 

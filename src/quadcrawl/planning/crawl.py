@@ -178,6 +178,9 @@ class CrawlPlanner:
         self.clipped_since: float | None = None  # [s] when a set-point speed was first clipped
         self.clipped_speed = 0.0  # [m/s] the largest set-point speed clipped
         self.yaw_des = float(yaw)  # [rad] the user's heading: integral of the commanded yaw rate
+        # [m] (4, 2) where each leg's last foothold was planned from (the CoM less the ZMP shift at its lift-off;
+        # NaN until the leg's first swing: the stance a run starts from was planned from nowhere)
+        self.foothold_origins = np.full((4, 2), np.nan)
         self.t_last: float | None = None
         self.step_plan = self._plan_steps((0.0, 0.0, 0.0))
         self.sm.reset(0.0, idle=True)
@@ -262,7 +265,10 @@ class CrawlPlanner:
             shifted = self.zmp.target(com_tg, self.plane.height_at(float(proj[0]), float(proj[1])))
             self.zmp_offset, com_tg = shifted[:2] - com_tg[:2], shifted  # the footholds refer to the ZMP (ours)
         com_tg[2] += self._step_back_rise(st)
-        yaw_tg = yaw_from_ipsilateral_feet(feet, self.travel_quadrant)  # Fig. 4 right
+        # Fig. 4 right, each foot taken from where its foothold was planned from once every leg has swung (ours:
+        # see yaw_from_ipsilateral_feet)
+        origins = None if np.isnan(self.foothold_origins).any() else self.foothold_origins
+        yaw_tg = yaw_from_ipsilateral_feet(feet, self.travel_quadrant, origins)
         rpy_now = matrix_to_rpy(st.R_WB)
         roll, pitch = terrain_roll_pitch(self.plane.normal, yaw_tg)  # the plane's, about the target heading
         if self.stairs_active:  # ours: the front legs' HFE meets its limit on a flight with the trunk at its slope
@@ -292,13 +298,14 @@ class CrawlPlanner:
             target, R_WS, step_height, apex_ratio, used = self._vision_step(st, lo, target, R_WS, step_height)
         search = self.p.touchdown.search_speed_mps
         self.liftoff_z[leg] = lo[2]
+        self.foothold_origins[leg] = self._foothold_origin(st)
         self._reflexes_in_swing = 0
         self._descent = None
         retry = self._stepped_back[leg]  # this leg stepped back in its last swing: it goes over the nose now
         self._stepped_back[leg] = False
         if self.step_reflex.take_pending(leg):  # a missed reflex: this swing starts with it (r_x = 0, eq. 23)
             T = max(self.sm.t_swing, self.p.step_reflex.min_time_s)  # eq. (22) at t = 0
-            self.swing = self._reflex_trajectory(lo, target, R_WS, 0.0, T, back_off=False)
+            self.swing = self._reflex_trajectory(lo, target, R_WS, 0.0, T)
             self.step_reflex.started(leg, t)
             self._reflexes_in_swing = 1
         else:
@@ -318,6 +325,10 @@ class CrawlPlanner:
         if self._map is not None:
             self.swing_log.append((t, leg, lo.copy(), target, step_height, apex_ratio, used, self.stairs_active))
 
+    def _foothold_origin(self, st: RobotState) -> tuple[float, float]:
+        """(x, y) [m] (world) the footholds of a lift-off now are planned from: the CoM less the ZMP shift."""
+        return float(st.com[0] - self.zmp_offset[0]), float(st.com[1] - self.zmp_offset[1])
+
     def _blind_target(self, st: RobotState, leg: int) -> np.ndarray:
         """The heuristic foothold (3,) [m] (world) of ``leg`` lifting off now: eqs. (10)-(13)."""
         # The horizontal frame (footnote 9) is taken at the user's heading rather than the trunk's yaw: the
@@ -329,7 +340,7 @@ class CrawlPlanner:
         c, s = math.cos(self.yaw_des), math.sin(self.yaw_des)
         # With a ZMP shift (eq. 40) the CoM leans off the support by the shift: the footholds refer to the ZMP,
         # or the crawl would step the lean ahead again every cycle and run faster than the set-point (ours).
-        com_x, com_y = st.com[0] - self.zmp_offset[0], st.com[1] - self.zmp_offset[1]
+        com_x, com_y = self._foothold_origin(st)
         lo = st.feet_pos[leg]
         dx, dy = lo[0] - com_x, lo[1] - com_y
         foot_h = np.array([c * dx + s * dy, -s * dx + c * dy, lo[2]])  # the lift-off foot in H (z: world)
@@ -448,15 +459,19 @@ class CrawlPlanner:
         return min(max(sp.step_height_m, max(self.rises) + sp.step_clearance_m), sp.step_height_max_m)
 
     def _reflex_trajectory(
-        self, foot: np.ndarray, target: np.ndarray, R_WS: np.ndarray, r_x: float, t_rfx: float, back_off: bool = True
+        self, foot: np.ndarray, target: np.ndarray, R_WS: np.ndarray, r_x: float, t_rfx: float
     ) -> StepReflexTrajectory:
-        """The reflex from ``foot`` (the impact point; for a missed reflex the lift-off foot, which is not
-        pressed on the riser: straight up, as the paper's r_x = 0, with no ``back_min_m``)."""
+        """The reflex from ``foot``: the impact point, or for a missed reflex the lift-off foot (r_x = 0).
+
+        Both go back by at least ``back_min_m``. A missed reflex's foot landed where the impact in swing-down
+        left it, against the riser: lifted straight up (the paper's alpha_rfx = 90 deg at r_x = 0) it scraped
+        the riser, and on a course of 12 cm rises crossed backwards a hind foot was held at the nose, came
+        down under the trunk and the robot rolled over (benchmarks/rough_courses.py --travel backward, seed
+        5021)."""
         p = self.p.step_reflex
         search = self.p.touchdown.search_speed_mps
-        back = p.back_min_m if back_off else 0.0
         return StepReflexTrajectory(
-            foot, target, R_WS, r_x, p.height_m, t_rfx, search, back_min=back, past_obstacle=p.past_obstacle_m
+            foot, target, R_WS, r_x, p.height_m, t_rfx, search, back_min=p.back_min_m, past_obstacle=p.past_obstacle_m
         )
 
     def _check_step_reflex(self, t: float, st: RobotState, leg: int) -> None:
