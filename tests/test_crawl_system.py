@@ -157,7 +157,7 @@ def test_diagonal_keeps_its_heading() -> None:
 @pytest.mark.parametrize("yaw_deg", [45.0, -45.0])
 def test_vision_stairs_climbed_diagonally(yaw_deg: float) -> None:
     """``stairs`` (vision, stair mode) crossed with the trunk turned 45 deg from the flight, the set-point turned
-    back so the robot goes along it: 87.2 and 89.9 s to the goal. On ceb34fb the trunk swung 34-60 deg on the
+    back so the robot goes along it: 83.6 and 89.3 s to the goal. On ceb34fb the trunk swung 34-60 deg on the
     flight, rolled 10-18 deg, and both fell (at 2.8 m and 6.3 m)."""
     a = math.radians(yaw_deg)
     sets = (f"start.yaw_deg={yaw_deg}", f"command.vx={0.1 * math.cos(a):.4f}", f"command.vy={-0.1 * math.sin(a):.4f}")
