@@ -252,6 +252,17 @@ def test_blind_stairs_climbed_backwards() -> None:
     assert m["max_torque_ratio"] <= 1.5  # 1.27 measured
 
 
+def test_blind_stairs_answer_every_riser_with_the_paper_apex() -> None:
+    """``stairs-blind`` with the paper's fixed apex at 10 cm (no raise after a climbed rise): the feet meet the
+    risers again and again, and each impact is answered (4 step reflexes measured, 38.9 s to the goal). At the
+    defaults the raised apex clears most risers and one reflex is left. On 6b3c848 the planner's ``in_reflex``
+    was set and never cleared: the first reflex was the run's only one."""
+    sets = ("controller.rise_memory_swings=0", "controller.stepping.step_height_m=0.10")
+    m = run("stairs-blind", None, sets).metrics
+    assert m["success"] is True and m["fell"] is False, m["warnings"]
+    assert m["reflexes"]["step"] >= 3
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["stairs", "template"])
 def test_courses_crawled_backwards(name: str) -> None:
