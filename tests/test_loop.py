@@ -179,15 +179,13 @@ def test_world_answers_feet_com_and_ground(stand) -> None:
 # active here), the default step height of 0.13 m (was 0.10) by 2 mm. The disturbance observer (Section VIII, on
 # by default: on flat ground its estimate is the models' error, ~5 N and ~2 N m RMS while crawling) with its
 # compensation (eq. 37) and ZMP shift (eqs. 38-40) moved them by under 1 mm (with controller.observer.enabled =
-# false they are the numbers before it, bit for bit). Fig. 4's rule reading each foot from the CoM of its
-# lift-off (once all four have swung: the body motion before the fifth swing) moved the yaw by 0.6 deg towards
-# the heading. A change of these numbers is a change of behaviour.
+# false they are the numbers before it, bit for bit). A change of these numbers is a change of behaviour.
 FLAT_5S = {
-    "final_pose": {"x": 0.4204, "y": 0.0673, "yaw_deg": -0.171},
+    "final_pose": {"x": 0.4204, "y": 0.0676, "yaw_deg": -0.763},
     "touchdowns": 5,
-    "com_tracking_rms_m": 0.00382,
-    "grf_tracking_rms_n": 11.953,
-    "max_torque_ratio": 0.7752,
+    "com_tracking_rms_m": 0.00383,
+    "grf_tracking_rms_n": 11.969,
+    "max_torque_ratio": 0.7724,
     "min_stability_margin_m": 0.0549,
     "distance_m": 0.4204,
     "fell": False,

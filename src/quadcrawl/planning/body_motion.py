@@ -133,16 +133,10 @@ def yaw_from_ipsilateral_feet(feet: np.ndarray, travel_quadrant: int = 0, origin
     Sideways, the robot's own lines tilt while one pair has stepped and the other not, and the trunk swung
     10-16 deg either way of the heading in 40 s at 0.05-0.1 m/s; the lines across the travel stay parallel.
 
-    Ours, ``origins`` (4, 2) [m]: each foot is taken from the point its foothold was planned from (the CoM at
-    its lift-off), not from the world's origin. In a crawl the CoM moves between one leg's lift-off and the
-    next, so the lines through the feet themselves also carry the CoM's path: along the travel that only
-    lengthens or shortens them, but a set-point with a part across the travel (45 deg off the heading) tilted
-    them by 10 deg and more, one way after one pair had stepped and the other way after the other. The trunk
-    sat 6-10 deg off its heading, the feet lagged their hips and reached their workspace's edge (11 height
-    reflexes in 40 s on flat ground), and ``stairs`` fell three times in four climbed with the trunk turned
-    30-135 deg from the flight (the set-point along it). From their
-    origins the lines are the pattern the footholds were planned in, moved by whatever put a foot elsewhere
-    (a touchdown early or late, a slip, the map)."""
+    Ours, ``origins`` (4, 2) [m]: the point each foot is taken from (none: the world's origin). The planner
+    takes the feet from the CoM's path across the travel for a diagonal set-point
+    (:meth:`~quadcrawl.planning.crawl.CrawlPlanner._path_across`): in a crawl each foot is placed from where the
+    CoM stood at its own lift-off, and the lines through the feet carry the CoM's path between lift-offs."""
     xy = feet[:, :2] if origins is None else feet[:, :2] - origins
     q = travel_quadrant % 4
     if q == 0:

@@ -265,10 +265,7 @@ class CrawlPlanner:
             shifted = self.zmp.target(com_tg, self.plane.height_at(float(proj[0]), float(proj[1])))
             self.zmp_offset, com_tg = shifted[:2] - com_tg[:2], shifted  # the footholds refer to the ZMP (ours)
         com_tg[2] += self._step_back_rise(st)
-        # Fig. 4 right, each foot taken from where its foothold was planned from once every leg has swung (ours:
-        # see yaw_from_ipsilateral_feet)
-        origins = None if np.isnan(self.foothold_origins).any() else self.foothold_origins
-        yaw_tg = yaw_from_ipsilateral_feet(feet, self.travel_quadrant, origins)
+        yaw_tg = yaw_from_ipsilateral_feet(feet, self.travel_quadrant, self._path_across())  # Fig. 4 right
         rpy_now = matrix_to_rpy(st.R_WB)
         roll, pitch = terrain_roll_pitch(self.plane.normal, yaw_tg)  # the plane's, about the target heading
         if self.stairs_active:  # ours: the front legs' HFE meets its limit on a flight with the trunk at its slope
@@ -324,6 +321,30 @@ class CrawlPlanner:
         self.swing_t0 = t
         if self._map is not None:
             self.swing_log.append((t, leg, lo.copy(), target, step_height, apex_ratio, used, self.stairs_active))
+
+    def _path_across(self) -> np.ndarray | None:
+        """(4, 2) [m] (world) Fig. 4's rule takes each foot from (ours), or None: the feet as they are.
+
+        Each foot is placed from where the CoM stood at its own lift-off (``foothold_origins``), and the CoM
+        moves between one lift-off and the next: the lines through the feet carry that path. Along the axis of
+        the travel's quadrant it only lengthens or shortens them, and across it the sway between the support
+        triangles evens out over a cycle: forward, backward and sideways the paper's rule is left as it is. A
+        step with a part across the axis (a diagonal set-point) tilts the lines one way after one pair has
+        stepped and the other way after the other: at (0.0707, 0.0707) m/s on flat ground the trunk swung 10.3
+        deg peak to peak and sat 5.9 deg off its heading, the feet met the edge of the legs' reach (height
+        reflexes), and ``stairs`` climbed diagonally fell. So the origins' part across the axis is taken out of
+        the feet, by 3 tan(theta), theta the step's angle off the axis (all of it from 18.4 deg on: with tan(theta)
+        alone the trunk sat 2.6 deg off its heading at (0.2, 0.1) m/s, with 8 height reflexes in 30 s; with 3
+        tan(theta) 0.2 deg and none). None until every leg has swung (the stance a run starts from was planned
+        from nowhere)."""
+        sx, sy = (float(v) for v in self.step_plan.step_xy)
+        along, across = (sx, sy) if self.travel_quadrant % 2 == 0 else (sy, sx)  # in H, about the axis
+        if across == 0.0 or np.isnan(self.foothold_origins).any():
+            return None
+        weight = min(1.0, 3.0 * abs(across) / abs(along)) if along != 0.0 else 1.0
+        axis = self.yaw_des + 0.5 * math.pi * (self.travel_quadrant + 1)  # across the travel's axis (world)
+        unit = np.array([math.cos(axis), math.sin(axis)])
+        return np.outer(weight * (self.foothold_origins @ unit), unit)
 
     def _foothold_origin(self, st: RobotState) -> tuple[float, float]:
         """(x, y) [m] (world) the footholds of a lift-off now are planned from: the CoM less the ZMP shift."""
