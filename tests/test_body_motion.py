@@ -143,14 +143,23 @@ def test_yaw_from_ipsilateral_feet_taken_from_their_origins_ignores_the_com_path
 
 
 def test_yaw_from_ipsilateral_feet_from_their_origins_still_sees_a_foot_moved() -> None:
-    """A foot set 0.1 m off its planned place (here LF, to the left) turns the target as the paper's rule does
-    for a rectangle of feet at one origin."""
-    origins = np.tile([0.5, 0.2], (4, 1))
+    """A forward crawl's feet, each planned at its place of the rectangle from the CoM of its own lift-off (0.08 m
+    apart along X, in the order RH, RF, LH, LF), with LF set 0.1 m left of its planned place: taken from their
+    origins, the rule answers as the paper's does for that foot moved off a plain rectangle; through the feet
+    themselves, the CoM's path lengthens the lines and the answer differs."""
+    origins = np.array([[0.5, 0.2]] * 4)
+    for n, leg in enumerate((RH, RF, LH, LF)):
+        origins[leg, 0] += 0.08 * n
     feet = np.zeros((4, 3))
     feet[:, :2] = RECT + origins
     feet[LF, 1] += 0.1
-    assert yaw_from_ipsilateral_feet(feet, 0, origins) == pytest.approx(yaw_from_ipsilateral_feet(feet), abs=1e-12)
-    assert yaw_from_ipsilateral_feet(feet, 0, origins) == pytest.approx(math.atan2(0.1, 4 * HALF_L), abs=1e-12)
+    moved = np.zeros((4, 3))
+    moved[:, :2] = RECT
+    moved[LF, 1] += 0.1
+    expected = math.atan2(0.1, 4 * HALF_L)
+    assert yaw_from_ipsilateral_feet(moved) == pytest.approx(expected, abs=1e-12)
+    assert yaw_from_ipsilateral_feet(feet, 0, origins) == pytest.approx(expected, abs=1e-12)
+    assert abs(yaw_from_ipsilateral_feet(feet) - expected) > 1e-3
 
 
 def test_yaw_from_ipsilateral_feet_averages_the_two_sides() -> None:
