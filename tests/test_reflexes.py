@@ -4,6 +4,7 @@ friction cone passed to the trunk controller, reset at its next touchdown)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -253,10 +254,20 @@ N_SLOPE = np.array([-math.sin(SLOPE), 0.0, math.cos(SLOPE)])
 DOWNHILL = np.array([-math.cos(SLOPE), 0.0, -math.sin(SLOPE)])
 
 
-def _crawl_with_a_sliding_foot(params: ControllerParams, leg: int, slide_ticks: tuple[int, int], speed: float, mu):
+def _crawl_with_a_sliding_foot(
+    params: ControllerParams,
+    leg: int,
+    slide_ticks: tuple[int, int],
+    speed: float,
+    mu,
+    direction: np.ndarray = DOWNHILL,
+    loaded: bool = True,
+):
     """Crawl on synthetic states where ``leg`` slides down the local slope at ``speed`` [m/s] with Coulomb
     friction ``mu`` during the trunk ticks ``slide_ticks`` (first, last + 1); every other foot is still and
-    carries a vertical 200 N. Returns the planner and, per tick, (phase, swing leg, PlannerOutput)."""
+    carries a vertical 200 N. ``direction`` (unit, 3) moves the foot another way instead; with ``loaded``
+    False the moving foot carries no force and its contact flag is off meanwhile. Returns the planner and, per
+    tick, (phase, swing leg, PlannerOutput)."""
     planner = CrawlPlanner(params, HIPS)
     planner.reset(COM0, 0.0, FEET0)
     feet = FEET0.copy()
@@ -265,11 +276,18 @@ def _crawl_with_a_sliding_foot(params: ControllerParams, leg: int, slide_ticks: 
     for k in range(1500):
         vel = np.zeros((4, 3))
         grf = np.tile([0.0, 0.0, fn], (4, 1))
-        if slide_ticks[0] <= k < slide_ticks[1]:
-            vel[leg] = speed * DOWNHILL
+        moving = slide_ticks[0] <= k < slide_ticks[1]
+        if moving:
+            vel[leg] = speed * np.asarray(direction)
             feet[leg] += vel[leg] * DT
-            grf[leg] = fn * N_SLOPE - mu * fn * DOWNHILL  # Coulomb: at the cone's boundary, against the sliding
-        out = planner.update(k * DT, synthetic_state(k * DT, feet, vel, grf, COM0), Command(0.1))
+            # Coulomb: at the cone's boundary, against the sliding
+            grf[leg] = fn * N_SLOPE - mu * fn * DOWNHILL if loaded else 0.0
+        st = synthetic_state(k * DT, feet, vel, grf, COM0)
+        if moving and not loaded:
+            contacts = st.contacts.copy()
+            contacts[leg] = False
+            st = dataclasses.replace(st, contacts=contacts)
+        out = planner.update(k * DT, st, Command(0.1))
         history.append((planner.phase, planner.sm.swing_leg, out))
     return planner, history
 
@@ -332,6 +350,26 @@ def test_no_slip_for_bounces_chatter_or_creep(slide_ticks, speed, why) -> None:
     planner, history = _crawl_with_a_sliding_foot(params, RH, slide_ticks, speed, 0.7)
     assert planner.reflexes["slip"] == 0, why
     assert all(np.allclose(o.normals, o.normals[0]) and np.allclose(o.mu, params.friction_mu) for _, _, o in history)
+
+
+@pytest.mark.parametrize(
+    ("direction", "loaded", "why"),
+    [
+        ((0.0, 0.0, -1.0), True, "a foot pressed into the ground: it moves along the normal, not on the ground"),
+        ((0.6, 0.0, -0.8), False, "a lifted foot set down again, falling forward: no load"),
+        ((-1.0, 0.0, 0.0), False, "a foot dragged back in the air: no load"),
+    ],
+)
+def test_no_slip_for_a_foot_that_moves_off_the_ground_or_unloaded(direction, loaded, why) -> None:
+    """Only a loaded foot that slides in the terrain plane is slipping: 0.5 m/s for 80 ms (4 cm) along the
+    normal, or anywhere without load, is not (a1's front feet, lifted by the trunk's rocking while a hind leg
+    swings and set down again, gave 38 slips in 53 s on flat ground)."""
+    params = ControllerParams(slip=SlipParams(enabled=True, estimate_normal=True))
+    planner, history = _crawl_with_a_sliding_foot(params, RH, (10, 30), 0.5, 0.7, np.array(direction), loaded)
+    assert planner.reflexes["slip"] == 0, why
+    # the same motion on the ground under load is one
+    planner, _ = _crawl_with_a_sliding_foot(params, RH, (10, 30), 0.5, 0.7, np.array([-1.0, 0.0, 0.0]))
+    assert planner.reflexes["slip"] == 1
 
 
 def test_slip_detection_off_changes_nothing() -> None:

@@ -142,10 +142,13 @@ def test_robot_flag_overrides_the_scenario(tmp_path, capsys):
 
 
 def test_small_robot_crawls_on_flat_ground():
-    """The representative run: a1 (13.7 kg, legs 0.4 m: lambda 0.57, mu 0.16) crawls with no tuning."""
+    """The representative run: a1 (13.7 kg, legs 0.4 m: lambda 0.57, mu 0.16) crawls with no tuning, and no
+    reflex fires on flat ground (until session 10 its front feet, lifted by the trunk's rocking while the
+    diagonal hind leg swung, were taken for slips when set down: 7 in these 10 s)."""
     m = _run(apply_overrides(load_scenario("flat"), duration_s=10.0, sets=["robot=a1"]))
     assert not m["fell"] and m["distance_m"] > 0.7
     assert m["reflexes"]["height"] == 0 and m["max_torque_ratio"] < 0.9
+    assert m["reflexes"]["slip"] == 0
 
 
 def test_set_point_above_the_crawl_speed_is_clipped_with_a_warning():

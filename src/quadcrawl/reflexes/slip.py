@@ -27,7 +27,7 @@ import numpy as np
 
 from quadcrawl.config import SlipParams
 
-__all__ = ["SlipCone", "SlipDetector", "estimate_cone", "estimate_friction", "slipping"]
+__all__ = ["SlipCone", "SlipDetector", "estimate_cone", "estimate_friction", "slipping", "tangential"]
 
 log = logging.getLogger(__name__)
 
@@ -37,6 +37,12 @@ def slipping(foot_vel: np.ndarray, speed_mps: float) -> np.ndarray:
     ``speed_mps`` (a bool, or (n,) bools)."""
     v = np.asarray(foot_vel, dtype=float)
     return (v * v).sum(axis=-1) > speed_mps * abs(speed_mps)  # |v| > speed, without the square root
+
+
+def tangential(v: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """The part of ``v`` (3,) or (n, 3) in the plane of the unit ``normal`` (3,): v - (v . n) n."""
+    v = np.asarray(v, dtype=float)
+    return v - (v @ normal)[..., None] * normal
 
 
 def estimate_friction(grf: np.ndarray, normal: np.ndarray, mu_min: float, mu_max: float) -> float:
@@ -134,12 +140,21 @@ class SlipDetector:
 
     def update(self, t: float, st, unloaded_leg: int | None, plane_normal: np.ndarray) -> list[int]:
         """Check every loaded stance foot of the state estimate ``st`` (``unloaded_leg``: the leg being unloaded,
-        in swing or being loaded, or None); returns the legs whose slip was detected on this tick."""
+        in swing or being loaded, or None); returns the legs whose slip was detected on this tick.
+
+        A slip is a foot sliding on the ground under load (ours, where V-A says "stance foot"): the foot's
+        velocity and its slide are taken in the terrain plane (``plane_normal``), and only while its contact flag
+        says it carries load. A stance foot the trunk's rocking lifted and sets down again moves fast, mostly
+        along the normal, while it carries no load: a1's front feet on flat ground did so at every hind swing
+        (38 slips in 53 s)."""
         p = self.params
-        fast = slipping(st.feet_vel, p.speed_mps).tolist()
+        n = np.asarray(plane_normal, dtype=float)
+        vel = tangential(st.feet_vel, n)
+        fast = slipping(vel, p.speed_mps).tolist()
+        loaded = st.contacts.tolist()
         detected = []
         for leg in range(4):
-            if leg == unloaded_leg or not fast[leg]:
+            if leg == unloaded_leg or not fast[leg] or not loaded[leg]:
                 self._ticks[leg] = 0
                 continue
             if self._ticks[leg] == 0:  # a sliding episode starts
@@ -153,7 +168,7 @@ class SlipDetector:
             if (
                 not self._fired[leg]
                 and self._ticks[leg] >= p.ticks
-                and _norm3(st.feet_pos[leg] - self._start[leg]) >= p.min_slide_m
+                and _norm3(tangential(st.feet_pos[leg] - self._start[leg], n)) >= p.min_slide_m
             ):
                 self._fired[leg] = True
                 self._estimate(t, leg, plane_normal)
