@@ -263,11 +263,13 @@ class SlipParams(Schema, path="controller.slip"):
     """Stance-foot slip detection and friction-cone estimation (Section V-A)."""
 
     enabled: bool = param(True, doc="stance-foot slip detection and friction-cone estimation (V-A)")
-    speed_mps: float = param(0.25, unit="m/s", gt=0.0, doc="a loaded stance foot faster than this is slipping")
+    speed_mps: float = param(
+        0.25, unit="m/s", gt=0.0, doc="a loaded stance foot sliding faster than this (in the terrain plane) is slipping"
+    )
     # a landing foot bounces for ~10 ms
     ticks: int = param(5, ge=1, doc="trunk ticks of that speed that make a slip")
     # a contact's stick-slip chatter: ~1.4 cm
-    min_slide_m: float = param(0.02, unit="m", ge=0.0, doc="... and slid this far meanwhile")
+    min_slide_m: float = param(0.02, unit="m", ge=0.0, doc="... and slid this far meanwhile (in the terrain plane)")
     # 0.5 stalled the 22 deg ramp (pyramid faces 0.35 < tan 22 deg = 0.40 once a few slips had lowered mu);
     # 0.6 gives faces of 0.42
     mu_min: float = param(0.6, gt=0.0, doc="lowest friction the estimate may set")
