@@ -148,9 +148,12 @@ class SlipDetector:
         along the normal, while it carries no load: a1's front feet on flat ground did so at every hind swing
         (38 slips in 53 s)."""
         p = self.params
+        fast = slipping(st.feet_vel, p.speed_mps).tolist()
+        if True not in fast:  # the speed in the plane is never more than the speed: most ticks end here
+            self._ticks[:] = 0
+            return []
         n = np.asarray(plane_normal, dtype=float)
-        vel = tangential(st.feet_vel, n)
-        fast = slipping(vel, p.speed_mps).tolist()
+        fast = slipping(tangential(st.feet_vel, n), p.speed_mps).tolist()
         loaded = st.contacts.tolist()
         detected = []
         for leg in range(4):
