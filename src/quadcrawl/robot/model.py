@@ -200,8 +200,11 @@ class LegKinematics:
     def inverse(self, feet_in_base: np.ndarray, q_guess: np.ndarray) -> IkResult:
         """Joint positions (12,) that put the feet at ``feet_in_base`` (4, 3) [m] (damped Newton, all legs).
 
-        Joint limits are respected by clipping; a leg whose target is out of reach ends at the closest point
-        and is reported with ``converged`` False.
+        Joint limits are respected by clipping each Newton step to the joint box. A leg whose target is out of
+        reach (beyond the workspace or past a joint limit) stops where its clipped steps stall, which is not in
+        general the closest reachable point: with the knee straight, a clipped step keeps turning the hip, and
+        for a target a few centimetres out of reach the foot can end tens of centimetres from it (the README's
+        open items). Such a leg is reported with ``converged`` False.
         """
         lo, hi = self.robot.joint_lower, self.robot.joint_upper
         q = np.minimum(np.maximum(np.asarray(q_guess, dtype=float), lo), hi)  # np.clip, without its overhead
