@@ -527,6 +527,18 @@ class ControllerParams(Schema, path="controller"):
     com_margin_m: float = param(
         0.06, unit="m", gt=0.0, doc="d: CoM target distance from the middle of the diagonal (Fig. 6)"
     )
+    body_reach_torque_fraction: float | None = param(
+        0.8,
+        gt=0.0,
+        doc="ours: a body motion's CoM target is drawn back towards the CoM where the support legs would need more "
+        "than this share of their actuators' torques to carry the trunk there (static shares; None in code: off)",
+    )
+    body_reach_depth_m: float = param(
+        0.03,
+        unit="m",
+        ge=0.0,
+        doc="ours: the CoM target drawn back for the legs' reach stays at least this far inside the support triangle",
+    )
     body_motion_friction_fraction: float = param(
         0.6,
         gt=0.0,

@@ -54,7 +54,7 @@ from quadcrawl.perception.heightmap import HeightMap
 from quadcrawl.perception.quality import MapQuality
 from quadcrawl.planning.safe_stop import SafeStopPlanner
 from quadcrawl.planning.stand import StandPlanner
-from quadcrawl.robot.model import RobotModel
+from quadcrawl.robot.model import LegKinematics, RobotModel
 
 __all__ = ["PERCEPTION_MODES", "Controller", "build_controller"]
 
@@ -373,6 +373,11 @@ def build_controller(
     robot = robot or RobotModel()
     limits = (robot.joint_lower, robot.joint_upper)
     planner = CrawlPlanner(
-        params, robot.hips_in_base, joint_limits=limits, foot_radius=robot.foot_radius, mass_kg=robot.mass
+        params,
+        robot.hips_in_base,
+        joint_limits=limits,
+        foot_radius=robot.foot_radius,
+        mass_kg=robot.mass,
+        kinematics=LegKinematics(robot),
     )
     return Controller(robot, params, planner=planner, perception_mode=perception_mode, map_age_s=map_age_s)

@@ -9,6 +9,11 @@ computed from the *actual* state at touchdown, and their quintic trajectories.
 - Trajectories: quintics with zero boundary velocity and acceleration (Section III), timed so that their peak
   acceleration keeps the ground reaction force inside the friction cone about the terrain normal (ours:
   :func:`friction_limited_duration`).
+- Reach (ours): the CoM target is drawn back towards the CoM where the legs could not carry the trunk there
+  within their actuators' torques (:func:`reachable_fraction`). Section VII: "the kinematic limits at the HFE
+  joints are likely to be hit during the *body motion* phase"; a front leg left behind on a stair's tread
+  ends the move with its foot a third of a metre behind its hip and its HFE joint at its stop, and its share
+  of the weight asks more torque than its actuator has.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from quadcrawl.estimation.terrain_plane import PlaneFit
 from quadcrawl.mathx.quintic import Quintic
 from quadcrawl.mathx.rotations import rpy_matrix_from_sincos
 from quadcrawl.planning.state_machine import sequence_for_quadrant
+from quadcrawl.robot.model import LegKinematics
 
 __all__ = [
     "QUINTIC_PEAK_ACCELERATION",
@@ -34,6 +40,10 @@ __all__ = [
     "euler_to_omega_dot",
     "robot_height",
     "inside_triangle",
+    "barycentric_shares",
+    "reachable_fraction",
+    "stable_fraction",
+    "triangle_depth",
     "support_triangle_target",
     "yaw_from_ipsilateral_feet",
 ]
@@ -103,6 +113,114 @@ def inside_triangle(point: np.ndarray, tri: np.ndarray, margin: float) -> np.nda
         return incentre
     inset = incentre + (tri - incentre) * ((r - margin) / r)  # the triangle of the points >= margin inside
     return _closest_in_triangle(np.asarray(point, dtype=float), inset)
+
+
+def triangle_depth(point: np.ndarray, tri: np.ndarray) -> float:
+    """[m] how far ``point`` (2,) lies inside the triangle ``tri`` (3, 2): the smallest distance to an edge's
+    line, negative outside (-inf for a degenerate triangle)."""
+    a, b, c = (np.asarray(v, dtype=float) for v in tri)
+    sign = 1.0 if float((b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0]) > 0 else -1.0
+    depth = math.inf
+    for o, q in ((a, b), (b, c), (c, a)):
+        e = q - o
+        length = math.hypot(float(e[0]), float(e[1]))
+        if length < 1e-9:
+            return -math.inf
+        d = sign * float(e[0] * (point[1] - o[1]) - e[1] * (point[0] - o[0])) / length
+        depth = min(depth, d)
+    return depth
+
+
+def stable_fraction(start: np.ndarray, end: np.ndarray, tri: np.ndarray, depth: float, iterations: int = 12) -> float:
+    """The least share s in [0, 1] of the way from ``start`` to ``end`` (2,) [m] from which on the point lies at
+    least ``depth`` [m] inside the triangle ``tri`` (3, 2) (1 when ``end`` itself does not)."""
+    start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+    if triangle_depth(end, tri) < depth:
+        return 1.0
+    if triangle_depth(start, tri) >= depth:
+        return 0.0
+    lo, hi = 0.0, 1.0  # the depth is concave along the segment: outside at lo, deep enough at hi
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if triangle_depth(start + mid * (end - start), tri) >= depth:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def barycentric_shares(point: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """(3,) the shares of a vertical load at ``point`` (2,) [m] carried by the corners of the triangle ``tri``
+    (3, 2) in static equilibrium (its barycentric coordinates; negative ones, outside the triangle, set to
+    zero and the rest scaled to sum to one)."""
+    a, b, c = (np.asarray(v, dtype=float) for v in tri)
+    e1, e2, r = b - a, c - a, np.asarray(point, dtype=float) - a
+    det = float(e1[0] * e2[1] - e1[1] * e2[0])
+    if abs(det) < 1e-12:
+        return np.full(3, 1.0 / 3.0)
+    wb = float(r[0] * e2[1] - r[1] * e2[0]) / det
+    wc = float(e1[0] * r[1] - e1[1] * r[0]) / det
+    w = np.maximum([1.0 - wb - wc, wb, wc], 0.0)
+    return w / w.sum()
+
+
+def reachable_fraction(
+    kinematics: LegKinematics,
+    q_now: np.ndarray,
+    feet: np.ndarray,
+    legs: list[int],
+    com: np.ndarray,
+    com_tg: np.ndarray,
+    R_tg: np.ndarray,
+    com_in_base: np.ndarray,
+    zmp_offset: np.ndarray,
+    weight_n: float,
+    fraction: float,
+    s_min: float = 0.0,
+    iterations: int = 8,
+) -> float:
+    """The share s in [``s_min``, 1] of the move from ``com`` to ``com_tg`` (3,) [m] after which the support legs
+    ``legs`` (three leg indices) still carry the trunk within ``fraction`` of their actuators' torques (ours).
+
+    At s the trunk stands with its CoM at com + s (com_tg - com) and the target orientation ``R_tg`` (3, 3)
+    (world from base); ``com_in_base`` (3,) [m] is the CoM in the base frame. The feet ``feet`` (4, 3) [m]
+    (world) stay where they are and the legs follow by inverse kinematics from ``q_now`` (12,). The legs carry
+    the weight ``weight_n`` [N] vertically in the static shares of the point com - ``zmp_offset`` (2,) in their
+    triangle (:func:`barycentric_shares`); a leg's torques are J^T R^T f. A pose is within reach when every
+    support leg's foot is reached (1 mm) and its torques stay within ``fraction`` of the limits. s = 1 when the
+    whole move is; else the largest s found by bisection at which the legs are loaded no further past
+    ``fraction`` than at ``s_min`` (a leg already past it is not made worse).
+    """
+    limits = kinematics.robot.torque_limits
+    move = np.asarray(com_tg, dtype=float) - com
+    feet = np.asarray(feet, dtype=float)
+    tri = feet[legs, :2]
+    offset = R_tg @ com_in_base
+    rows = [3 * i + k for i in legs for k in range(3)]
+
+    def excess(s: float) -> float:
+        c = com + s * move
+        res = kinematics.inverse((feet - (c - offset)) @ R_tg, q_now)
+        if not bool(np.all(res.residual[legs] < 1e-3)):
+            return math.inf
+        shares = barycentric_shares(c[:2] - zmp_offset, tri)
+        f_base = np.outer(shares * weight_n, R_tg[2])  # (3, 3) the vertical loads in the base frame (R^T f)
+        tau = np.einsum("lji,lj->li", res.jacobians[legs], f_base).reshape(-1)  # J^T R^T f per leg
+        return max(float((np.abs(tau) / limits[rows]).max()) - fraction, 0.0)
+
+    if excess(1.0) == 0.0:
+        return 1.0
+    allowed = excess(s_min)
+    if allowed == math.inf:  # not even the least move is within reach: the planner's own target stands
+        return 1.0
+    lo, hi = s_min, 1.0
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if excess(mid) <= allowed + 1e-9:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 def _closest_in_triangle(p: np.ndarray, tri: np.ndarray) -> np.ndarray:

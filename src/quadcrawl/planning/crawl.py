@@ -39,12 +39,15 @@ from quadcrawl.config import ControllerParams
 from quadcrawl.estimation.terrain import TerrainEstimator
 from quadcrawl.estimation.terrain_plane import PlaneFit, terrain_frame, terrain_roll_pitch
 from quadcrawl.interface import Command, MapView, PlannerOutput, PlannerStatus, RobotState, TrunkReference
-from quadcrawl.mathx.rotations import matrix_to_rpy, wrap_angle, yaw_of
+from quadcrawl.mathx.rotations import matrix_to_rpy, rpy_to_matrix_zyx, wrap_angle, yaw_of
 from quadcrawl.planning.body_motion import (
+    GRAVITY,
     BodyMotion,
     com_target_on_slope,
     friction_limited_duration,
+    reachable_fraction,
     robot_height,
+    stable_fraction,
     support_triangle_target,
     yaw_from_ipsilateral_feet,
 )
@@ -64,6 +67,7 @@ from quadcrawl.planning.zmp_shift import ZmpShift
 from quadcrawl.reflexes.height_reflex import HeightReflex
 from quadcrawl.reflexes.slip import SlipDetector
 from quadcrawl.reflexes.step_reflex import StepReflex, TrunkLift
+from quadcrawl.robot.model import LegKinematics
 
 __all__ = ["CrawlPlanner", "integrate_heading"]
 
@@ -117,8 +121,12 @@ class CrawlPlanner:
         joint_limits: tuple[np.ndarray, np.ndarray] | None = None,
         foot_radius: float = 0.0,
         mass_kg: float | None = None,
+        kinematics: LegKinematics | None = None,
     ) -> None:
         self.p = params
+        # the legs' kinematics, to keep a body motion within their reach (None: the targets go unchecked)
+        self.kinematics = kinematics
+        self.mass_kg = mass_kg
         self.foot_radius = float(foot_radius)  # [m] a foot's centre stands this far above the map's surface
         # the ZMP shift of the CoM target (eqs. 38-40); needs the robot's mass [kg] (None: no shift)
         self.zmp = ZmpShift(mass_kg, params.zmp_shift_filter_s, params.zmp_shift_max_m) if mass_kg else None
@@ -150,6 +158,7 @@ class CrawlPlanner:
             self.zmp.reset()
         self.reschedules = 0  # active phases rescheduled after a set-point change (Section IV-D)
         self.resteps = 0  # stance feet lost and placed again (restep_lost_feet)
+        self.reach_limited = 0  # body motions drawn back to keep the legs within reach (body_reach_margin_rad)
         self.transitions: list[Transition] = []  # every transition so far (for logs and tests)
         self.contact_ticks = 0
         self.feet_ref = np.array(feet_pos, dtype=float)
@@ -270,11 +279,36 @@ class CrawlPlanner:
         roll, pitch = terrain_roll_pitch(self.plane.normal, yaw_tg)  # the plane's, about the target heading
         if self.stairs_active:  # ours: the front legs' HFE meets its limit on a flight with the trunk at its slope
             pitch *= self.p.vision.stair_pitch_fraction
+        com_tg = self._within_reach(st, com_tg, rpy_to_matrix_zyx(roll, pitch, yaw_tg))
         duration = self._body_motion_duration(com_tg - st.com, self.sm.t_move_body)
         if duration > self.sm.t_move_body:
             self.sm.hold_phase(duration)
         self.body = BodyMotion.plan(st.com, rpy_now, com_tg, np.array([roll, pitch, yaw_tg]), duration)
         self.body_t0 = t
+
+    def _within_reach(self, st: RobotState, com_tg: np.ndarray, R_tg: np.ndarray) -> np.ndarray:
+        """The CoM target ``com_tg`` (3,) drawn back towards the CoM as far as the support legs of the next swing
+        need to carry the trunk within ``body_reach_torque_fraction`` of their torques at the target pose
+        (orientation ``R_tg``), but no further than ``body_reach_depth_m`` inside their triangle (its ZMP there;
+        ours, :func:`~quadcrawl.planning.body_motion.reachable_fraction`)."""
+        fraction = self.p.body_reach_torque_fraction
+        if self.kinematics is None or fraction is None or self.mass_kg is None:
+            return com_tg
+        swing = self.sm.swing_leg
+        legs = [i for i in range(4) if i != swing]
+        zmp = self.zmp_offset
+        s_min = stable_fraction(st.com[:2] - zmp, com_tg[:2] - zmp, st.feet_pos[legs, :2], self.p.body_reach_depth_m)
+        if s_min >= 1.0:
+            return com_tg
+        com_in_base = st.R_WB.T @ (st.com - st.base_pos)
+        weight = self.mass_kg * GRAVITY
+        s = reachable_fraction(
+            self.kinematics, st.q, st.feet_pos, legs, st.com, com_tg, R_tg, com_in_base, zmp, weight, fraction, s_min
+        )
+        if s >= 1.0:
+            return com_tg
+        self.reach_limited += 1
+        return st.com + s * (com_tg - st.com)
 
     def _body_motion_duration(self, displacement: np.ndarray, nominal: float) -> float:
         """[s] the body motion's duration: the gait's ``nominal``, or longer where its peak acceleration would
