@@ -135,12 +135,13 @@ def test_planner_draws_a_body_motion_back_within_the_legs_reach() -> None:
     assert pl.sm.swing_leg == RH  # the sequence's first
     far = base + np.array([0.3, 0.1, 0.0])
     drawn = pl._within_reach(st, far, np.eye(3))
-    assert pl.reach_limited == 1
+    assert pl.reach_limited == 1 and pl.status.reflexes["reach"] == 1  # metrics.json: reflexes.reach
     assert 0.0 < float((drawn - base) @ (far - base)) < float((far - base) @ (far - base))
     assert triangle_depth(drawn[:2], feet[[LF, RF, LH], :2]) >= ControllerParams().body_reach_depth_m - 1e-3
     off = build_controller(ControllerParams(body_reach_torque_fraction=None), robot=robot).planner
     off.reset(st.com, 0.0, feet)
     np.testing.assert_array_equal(off._within_reach(st, far, np.eye(3)), far)
+    assert "reach" not in off.status.reflexes
 
 
 @pytest.mark.slow

@@ -158,7 +158,7 @@ class CrawlPlanner:
             self.zmp.reset()
         self.reschedules = 0  # active phases rescheduled after a set-point change (Section IV-D)
         self.resteps = 0  # stance feet lost and placed again (restep_lost_feet)
-        self.reach_limited = 0  # body motions drawn back to keep the legs within reach (body_reach_margin_rad)
+        self.reach_limited = 0  # body motions drawn back within the support legs' torques (body_reach_torque_fraction)
         self.transitions: list[Transition] = []  # every transition so far (for logs and tests)
         self.contact_ticks = 0
         self.feet_ref = np.array(feet_pos, dtype=float)
@@ -833,8 +833,8 @@ class CrawlPlanner:
     # -- what others read -----------------------------------------------------------------------------------
     @property
     def reflexes(self) -> dict[str, int]:
-        """Reflex activations so far by name (Section V): step, height, slip (and lift, step_back, restep when
-        they happened)."""
+        """Reflex activations so far by name (Section V): step, height, slip (and lift, step_back, restep, and
+        reach, body motions drawn back within the support legs' torques, when they happened)."""
         out = {"step": self.step_reflex.count, "height": self.height_reflex.count, "slip": self.slip.count}
         if self.trunk_lift.count:
             out["lift"] = self.trunk_lift.count
@@ -842,6 +842,8 @@ class CrawlPlanner:
             out["step_back"] = self.step_backs
         if self.resteps:
             out["restep"] = self.resteps
+        if self.reach_limited:
+            out["reach"] = self.reach_limited
         return out
 
     @property
