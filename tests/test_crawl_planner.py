@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadcrawl.config import ControllerParams
+from quadcrawl.config import ControllerParams, StepReflexParams
 from quadcrawl.interface import Command, PlannerOutput
 from quadcrawl.planning.crawl import CrawlPlanner, integrate_heading
 from quadcrawl.planning.state_machine import Phase
@@ -242,6 +242,50 @@ def test_a_missed_reflex_is_done_at_the_legs_next_swing() -> None:
     # and it was RF's first swing after the missed impact: the swings of RF are the normal one, then the reflex
     rf_swings = [sw for _, leg, sw in crawl.liftoffs if leg == RF]
     assert isinstance(rf_swings[0], SwingTrajectory) and isinstance(rf_swings[1], StepReflexTrajectory)
+
+
+@pytest.mark.parametrize(
+    ("push", "pushed_down_reflex", "at_once"),
+    [((-0.94, 0.0, -0.342), True, True), ((-0.94, 0.0, 0.342), True, False), ((-0.94, 0.0, -0.342), False, False)],
+    ids=["down-at-once", "up-scheduled", "down-scheduled-when-off"],
+)
+def test_a_nose_caught_from_below_after_the_apex_gets_the_reflex_at_once(
+    push: tuple, pushed_down_reflex: bool, at_once: bool
+) -> None:
+    """Past the apex a frontal impact is scheduled for the leg's next swing (V-C), unless its force points into
+    the terrain (``step_reflex.pushed_down_reflex``, ours): the ground never pulls a foot down, a riser's nose
+    above it does, and the foot cannot land there. Then the reflex starts at once, from the blocked foot, at
+    every such impact (here every normal swing meets one at 60 % of its time). The same push 20 deg above the
+    horizontal (a riser's face, or the tread's edge under the foot) is the paper's missed reflex: none during the
+    impact, one at the leg's next swing; so is the push 20 deg down with the rule off."""
+    params = ControllerParams(step_reflex=StepReflexParams(pushed_down_reflex=pushed_down_reflex))
+    crawl = SyntheticCrawl(params)
+    crawl.impact_force_n = 300.0
+    crawl.impact_dir = np.array(push)
+    windows: dict[int, tuple[int, float]] = {}  # id of the swing -> (leg, time of its first impact tick)
+
+    def every_swing_down(pl: CrawlPlanner, leg: int, ts: float) -> bool:
+        sw = pl.swing
+        hit = isinstance(sw, SwingTrajectory) and 0.6 * sw.duration <= ts < 0.6 * sw.duration + 12 * DT
+        if hit:
+            windows.setdefault(id(sw), (leg, crawl.t))
+        return hit
+
+    started: list[tuple[int, float]] = []
+    record = crawl.planner.step_reflex.started
+
+    def started_at(leg: int, t: float) -> None:
+        started.append((leg, t))
+        record(leg, t)
+
+    crawl.planner.step_reflex.started = started_at
+    crawl.run(16.0, Command(0.1), impact=every_swing_down)
+    assert len(windows) >= 6, "too few swings"
+    answered = sum(any(lg == leg and t0 <= t <= t0 + 13 * DT for lg, t in started) for leg, t0 in windows.values())
+    if at_once:
+        assert answered == len(windows), (answered, len(windows))
+    else:
+        assert answered == 0 and len(started) >= len(windows) - 4, (answered, started)  # each at a next swing
 
 
 def _durations(v: float, params: ControllerParams) -> tuple[float, float]:

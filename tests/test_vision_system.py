@@ -31,3 +31,20 @@ def test_the_stairs_scenario_reaches_its_goal() -> None:
     m = run_scenario(scn, RunOptions(write_log=False)).metrics
     assert m["success"] and m["perception"]["mode"] == "vision", m["warnings"]
     assert m["reflexes"]["step"] <= 12
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("dy", [0.0, 0.003])
+def test_a_turning_flight_where_a_front_foot_meets_the_next_nose_from_below(dy: float) -> None:
+    """benchmarks/stairs_courses.py's course 1209 (five rises of 12.2 cm turning 75.8 deg left, full map), from its
+    start and from 3 mm to its left: both fell on afad88f (at 33.0 s and 37.0 s). A front foot swung diagonally up
+    the turn met the next nose from below just after its apex; the impact, scheduled for the next swing, left the
+    leg pushing under the nose for 0.5 s, and the trunk was dragged back until a hind foot slid off its tread.
+    With ``step_reflex.pushed_down_reflex`` the reflex starts at once (46.1 s and 46.5 s measured)."""
+    from seeded_runs import run_table
+    from stairs_courses import stairs_course
+
+    table = stairs_course(1209)
+    table["start"]["position"][1] = round(table["start"]["position"][1] + dy, 4)
+    m = run_table(table)
+    assert m["success"] is True and m["fell"] is False, m["warnings"]

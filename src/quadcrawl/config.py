@@ -247,6 +247,11 @@ class StepReflexParams(Schema, path="controller.step_reflex"):
     held_lag_m: float = param(
         0.05, unit="m", ge=0.0, doc="ours: the foot's lag along its reference's motion that confirms a held foot"
     )
+    pushed_down_reflex: bool = param(
+        True,
+        doc="ours: past the apex, a frontal impact whose force points 15 deg or more into the terrain (a riser's nose "
+        "caught from below: the ground never pulls a foot down) starts the reflex at once instead of scheduling it",
+    )
 
 
 @dataclass(frozen=True)

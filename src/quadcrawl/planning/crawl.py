@@ -78,6 +78,8 @@ _ALL_STANCE.setflags(write=False)
 _FULL_LOAD = np.ones(4)
 _FULL_LOAD.setflags(write=False)
 _UNLOADED_PHASES = (Phase.SWING, Phase.UNLOAD, Phase.LOAD)
+# a swing foot's force this far below the terrain plane (15 deg) comes from an edge above the foot
+_PUSHED_DOWN_SIN = math.sin(math.radians(15.0))
 
 
 def _norm3(v: np.ndarray) -> float:
@@ -541,9 +543,17 @@ class CrawlPlanner:
             return
         if self._at_joint_limit(st, leg):
             return
-        hit = self.step_reflex.check(
-            leg, sw.swing_up(ts), st.grf[leg], sw.R, st.feet_pos[leg], ref, st.feet_vel[leg], ref_vel
-        )
+        # Ours: past the apex the paper schedules the reflex for the leg's next swing (the contact there is taken
+        # for a touchdown). A force that points into the terrain is no touchdown: the ground never pulls a foot
+        # down, an edge above it does (a riser's nose caught from below). On a turning flight a front foot swung
+        # diagonally met the next nose just after its apex and pushed on under it for the rest of the swing
+        # (~200 N back for 0.5 s): the trunk was dragged back 20 cm and a hind foot off its tread (stairs course
+        # 1209). Such an impact is answered as one in swing-up.
+        # (at least 15 deg below the terrain plane: a push along it, a riser's face met square, stays the paper's)
+        f = st.grf[leg]
+        down = self.p.step_reflex.pushed_down_reflex and float(f @ self.plane.normal) < -_PUSHED_DOWN_SIN * _norm3(f)
+        up = sw.swing_up(ts) or down
+        hit = self.step_reflex.check(leg, up, st.grf[leg], sw.R, st.feet_pos[leg], ref, st.feet_vel[leg], ref_vel)
         if hit:  # replace the swing by the reflex from the actual foot (eqs. 22-23)
             r_x = float(sw.R[:, 0] @ (ref - sw.p_lo))  # eq. (23): distance covered along the swing X axis
             t_rfx = max(sw.duration - ts, self.p.step_reflex.min_time_s)  # eq. (22), with a floor (ours)
