@@ -48,3 +48,19 @@ def test_a_turning_flight_where_a_front_foot_meets_the_next_nose_from_below(dy: 
     table["start"]["position"][1] = round(table["start"]["position"][1] + dy, 4)
     m = run_table(table)
     assert m["success"] is True and m["fell"] is False, m["warnings"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [804, 840])
+def test_vision_flights_climbed_backwards_where_a_hind_foot_meets_a_nose_from_below(seed: int) -> None:
+    """benchmarks/stairs_courses.py's straight flights 804 (five rises of 15.7 cm up, then down) and 840 (three of
+    15.9 cm) crossed backwards (``--travel backward``): on afad88f both fell on the climb, at 31.9 s and 22.9 s.
+    The leading hind feet, in a step reflex after a riser hit, met the next nose from below past the reflex's
+    clearance point; ``step_reflex.pushed_down_reflex`` answers that at once (four such reflexes in 804, two in
+    840), and both reach the goal (118.2 s and 91.6 s measured): 22 of that benchmark's 24 backward flights
+    (800-847) against 16."""
+    from seeded_runs import run_table, travelled
+    from stairs_courses import stairs_course
+
+    m = run_table(travelled(stairs_course(seed), "backward"))
+    assert m["success"] is True and m["fell"] is False, m["warnings"]
