@@ -15,12 +15,12 @@ from stairs_courses import stairs_course
 
 from quadcrawl.config import ControllerParams
 from quadcrawl.controller import build_controller
+from quadcrawl.mathx.polygon import stability_margin
 from quadcrawl.planning.body_motion import (
     GRAVITY,
     barycentric_shares,
     reachable_fraction,
     stable_fraction,
-    triangle_depth,
 )
 from quadcrawl.robot.model import LegKinematics, RobotModel
 from synthetic import synthetic_state
@@ -34,11 +34,12 @@ def kin() -> LegKinematics:
     return LegKinematics(RobotModel())
 
 
-def test_triangle_depth_closed_form() -> None:
-    assert triangle_depth(np.array([0.1, 0.2]), TRI) == pytest.approx(0.1)  # nearest edge: x = 0
-    assert triangle_depth(np.array([0.3, 0.3]), TRI) == pytest.approx(0.4 / math.sqrt(2.0))  # the hypotenuse
-    assert triangle_depth(np.array([-0.2, 0.5]), TRI) == pytest.approx(-0.2)  # outside
-    assert triangle_depth(np.array([0.3, 0.3]), TRI[::-1]) == pytest.approx(0.4 / math.sqrt(2.0))  # either winding
+def test_the_stability_margin_is_the_triangles_depth_closed_form() -> None:
+    """stable_fraction's measure of depth: the project's stability margin, on a triangle."""
+    assert stability_margin(np.array([0.1, 0.2]), TRI) == pytest.approx(0.1)  # nearest edge: x = 0
+    assert stability_margin(np.array([0.3, 0.3]), TRI) == pytest.approx(0.4 / math.sqrt(2.0))  # the hypotenuse
+    assert stability_margin(np.array([-0.2, 0.5]), TRI) == pytest.approx(-0.2)  # outside
+    assert stability_margin(np.array([0.3, 0.3]), TRI[::-1]) == pytest.approx(0.4 / math.sqrt(2.0))  # either winding
 
 
 def test_barycentric_shares_are_the_static_equilibrium_of_a_vertical_load() -> None:
@@ -59,8 +60,8 @@ def test_barycentric_shares_are_the_static_equilibrium_of_a_vertical_load() -> N
 def test_stable_fraction_stops_at_the_depth_asked_for() -> None:
     start, end = np.array([-0.5, 0.25]), np.array([0.25, 0.25])
     s = stable_fraction(start, end, TRI, 0.1)
-    assert triangle_depth(start + s * (end - start), TRI) == pytest.approx(0.1, abs=1e-3)
-    assert triangle_depth(start + (s - 0.01) * (end - start), TRI) < 0.1
+    assert stability_margin(start + s * (end - start), TRI) == pytest.approx(0.1, abs=1e-3)
+    assert stability_margin(start + (s - 0.01) * (end - start), TRI) < 0.1
     assert stable_fraction(np.array([0.2, 0.2]), end, TRI, 0.1) == 0.0  # already deep enough
     assert stable_fraction(start, np.array([0.05, 0.5]), TRI, 0.1) == 1.0  # the end itself is not
 
@@ -137,7 +138,7 @@ def test_planner_draws_a_body_motion_back_within_the_legs_reach() -> None:
     drawn = pl._within_reach(st, far, np.eye(3))
     assert pl.reach_limited == 1 and pl.status.reflexes["reach"] == 1  # metrics.json: reflexes.reach
     assert 0.0 < float((drawn - base) @ (far - base)) < float((far - base) @ (far - base))
-    assert triangle_depth(drawn[:2], feet[[LF, RF, LH], :2]) >= ControllerParams().body_reach_depth_m - 1e-3
+    assert stability_margin(drawn[:2], feet[[LF, RF, LH], :2]) >= ControllerParams().body_reach_depth_m - 1e-3
     off = build_controller(ControllerParams(body_reach_torque_fraction=None), robot=robot).planner
     off.reset(st.com, 0.0, feet)
     np.testing.assert_array_equal(off._within_reach(st, far, np.eye(3)), far)

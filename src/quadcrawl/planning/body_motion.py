@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadcrawl.estimation.terrain_plane import PlaneFit
+from quadcrawl.mathx.polygon import stability_margin
 from quadcrawl.mathx.quintic import Quintic
 from quadcrawl.mathx.rotations import rpy_matrix_from_sincos
 from quadcrawl.planning.state_machine import sequence_for_quadrant
@@ -43,7 +44,6 @@ __all__ = [
     "barycentric_shares",
     "reachable_fraction",
     "stable_fraction",
-    "triangle_depth",
     "support_triangle_target",
     "yaw_from_ipsilateral_feet",
 ]
@@ -115,34 +115,19 @@ def inside_triangle(point: np.ndarray, tri: np.ndarray, margin: float) -> np.nda
     return _closest_in_triangle(np.asarray(point, dtype=float), inset)
 
 
-def triangle_depth(point: np.ndarray, tri: np.ndarray) -> float:
-    """[m] how far ``point`` (2,) lies inside the triangle ``tri`` (3, 2): the smallest distance to an edge's
-    line, negative outside (-inf for a degenerate triangle)."""
-    a, b, c = (np.asarray(v, dtype=float) for v in tri)
-    sign = 1.0 if float((b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0]) > 0 else -1.0
-    depth = math.inf
-    for o, q in ((a, b), (b, c), (c, a)):
-        e = q - o
-        length = math.hypot(float(e[0]), float(e[1]))
-        if length < 1e-9:
-            return -math.inf
-        d = sign * float(e[0] * (point[1] - o[1]) - e[1] * (point[0] - o[0])) / length
-        depth = min(depth, d)
-    return depth
-
-
 def stable_fraction(start: np.ndarray, end: np.ndarray, tri: np.ndarray, depth: float, iterations: int = 12) -> float:
     """The least share s in [0, 1] of the way from ``start`` to ``end`` (2,) [m] from which on the point lies at
-    least ``depth`` [m] inside the triangle ``tri`` (3, 2) (1 when ``end`` itself does not)."""
+    least ``depth`` [m] inside the triangle ``tri`` (3, 2), its :func:`~quadcrawl.mathx.polygon.stability_margin`
+    (1 when ``end`` itself does not)."""
     start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
-    if triangle_depth(end, tri) < depth:
+    if stability_margin(end, tri) < depth:
         return 1.0
-    if triangle_depth(start, tri) >= depth:
+    if stability_margin(start, tri) >= depth:
         return 0.0
     lo, hi = 0.0, 1.0  # the depth is concave along the segment: outside at lo, deep enough at hi
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
-        if triangle_depth(start + mid * (end - start), tri) >= depth:
+        if stability_margin(start + mid * (end - start), tri) >= depth:
             hi = mid
         else:
             lo = mid

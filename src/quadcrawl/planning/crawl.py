@@ -539,7 +539,8 @@ class CrawlPlanner:
         ref, ref_vel, searching = self._swing_reference(ts)
         if searching or self._reflexes_in_swing >= self.p.step_reflex.max_per_swing:
             return
-        if _norm3(st.grf[leg]) < self.p.step_reflex.threshold_n:  # no impact (frontal_impact's own first test)
+        force = _norm3(st.grf[leg])
+        if force < self.p.step_reflex.threshold_n:  # no impact (frontal_impact's own first test)
             return
         if self._at_joint_limit(st, leg):
             return
@@ -548,12 +549,12 @@ class CrawlPlanner:
         # down, an edge above it does (a riser's nose caught from below). On a turning flight a front foot swung
         # diagonally met the next nose just after its apex and pushed on under it for the rest of the swing
         # (~200 N back for 0.5 s): the trunk was dragged back 20 cm and a hind foot off its tread (stairs course
-        # 1209). Such an impact is answered as one in swing-up.
-        # (at least 15 deg below the terrain plane: a push along it, a riser's face met square, stays the paper's)
+        # 1209). Such an impact, at least 15 deg below the terrain plane, is answered as one in swing-up; a push
+        # along the plane (a riser's face met square) stays the paper's.
         f = st.grf[leg]
-        down = self.p.step_reflex.pushed_down_reflex and float(f @ self.plane.normal) < -_PUSHED_DOWN_SIN * _norm3(f)
+        down = self.p.step_reflex.pushed_down_reflex and float(f @ self.plane.normal) < -_PUSHED_DOWN_SIN * force
         up = sw.swing_up(ts) or down
-        hit = self.step_reflex.check(leg, up, st.grf[leg], sw.R, st.feet_pos[leg], ref, st.feet_vel[leg], ref_vel)
+        hit = self.step_reflex.check(leg, up, f, sw.R, st.feet_pos[leg], ref, st.feet_vel[leg], ref_vel)
         if hit:  # replace the swing by the reflex from the actual foot (eqs. 22-23)
             r_x = float(sw.R[:, 0] @ (ref - sw.p_lo))  # eq. (23): distance covered along the swing X axis
             t_rfx = max(sw.duration - ts, self.p.step_reflex.min_time_s)  # eq. (22), with a floor (ours)
