@@ -51,6 +51,21 @@ def test_a_turning_flight_where_a_front_foot_meets_the_next_nose_from_below(dy: 
 
 
 @pytest.mark.slow
+def test_flights_stepped_down_with_the_trunk_lowered() -> None:
+    """benchmarks/stairs_courses.py's course 1000 (four rises of 16 cm, treads of 40-50 cm, up and down, full map,
+    0.056 m/s) fell on the descent at ccd6a3a (97.6 s): a front foot stepping down to the next tread was 0.89 m
+    from its hip (HyQ's leg reaches 0.765 m). The full pitch stepping down saved it, but then 1120 (three rises of
+    15.8 cm on 42 cm treads) fell with its hind HFE at the stop. With ``vision.stair_descent_lowering`` both reach
+    their goals (154.0 s and 117.4 s measured)."""
+    from seeded_runs import run_table
+    from stairs_courses import stairs_course
+
+    for seed in (1000, 1120):
+        m = run_table(stairs_course(seed))
+        assert m["success"] is True and m["fell"] is False, (seed, m["warnings"])
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [804, 840])
 def test_vision_flights_climbed_backwards_where_a_hind_foot_meets_a_nose_from_below(seed: int) -> None:
     """benchmarks/stairs_courses.py's straight flights 804 (five rises of 15.7 cm up, then down) and 840 (three of

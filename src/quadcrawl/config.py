@@ -336,6 +336,13 @@ class VisionParams(Schema, path="controller.vision"):
     stair_pitch_fraction: float = param(
         0.5, ge=0.0, le=1.0, doc="ours: in stair mode the trunk pitches by this share of the terrain plane's pitch"
     )
+    # stairs course 1000 (16 cm rises): at half the pitch a front foot stepping down to the next tread was 0.89 m
+    # from its hip (HyQ reaches 0.765 m) and the robot fell; at the full pitch 1120 fell, its hind HFE at the stop
+    stair_descent_lowering: bool = param(
+        True,
+        doc="ours: on a flight down the trunk is lowered until its downhill hips stand as low as the plane's full "
+        "pitch would put them",
+    )
     # template-vision seeds 0-2: 56, 94, 69 shin contacts with it, 80, 135, 136 without (blind: 90, 122, 88; README)
     conservative_everywhere: bool = param(
         True, doc="ours: conservative stepping with every full map (the paper: in stair mode only)"

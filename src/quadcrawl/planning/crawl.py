@@ -280,13 +280,28 @@ class CrawlPlanner:
         rpy_now = matrix_to_rpy(st.R_WB)
         roll, pitch = terrain_roll_pitch(self.plane.normal, yaw_tg)  # the plane's, about the target heading
         if self.stairs_active:  # ours: the front legs' HFE meets its limit on a flight with the trunk at its slope
-            pitch *= self.p.vision.stair_pitch_fraction
+            plane_pitch, pitch = pitch, pitch * self.p.vision.stair_pitch_fraction
+            if self.p.vision.stair_descent_lowering and float(self._travel_axis(st) @ self.plane.normal) > 0.0:
+                com_tg[2] -= self._downhill_hip_drop(roll, plane_pitch, pitch, yaw_tg)  # the plane falls ahead
         com_tg = self._within_reach(st, com_tg, rpy_to_matrix_zyx(roll, pitch, yaw_tg))
         duration = self._body_motion_duration(com_tg - st.com, self.sm.t_move_body)
         if duration > self.sm.t_move_body:
             self.sm.hold_phase(duration)
         self.body = BodyMotion.plan(st.com, rpy_now, com_tg, np.array([roll, pitch, yaw_tg]), duration)
         self.body_t0 = t
+
+    def _downhill_hip_drop(self, roll: float, plane_pitch: float, pitch: float, yaw: float) -> float:
+        """[m] how much lower the trunk's plane pitch would put its lowest-going hip than ``pitch`` does (ours).
+
+        Stepping down a flight, the leading feet reach for the next tread below: at half the plane's pitch HyQ's
+        front hips stood 0.66-0.68 m above their feet on 16 cm rises and a front foot's next tread was 0.89 m from
+        its hip (its leg reaches 0.765 m). The full pitch puts them lower, but turns the trailing legs towards
+        their HFE stops (stairs course 1120 fell so). Lowering the trunk by this much instead gives the leading hips
+        the full pitch's height and leaves the trailing legs' angles to the trunk as at ``pitch``."""
+        hips = self.hips_in_base - self.hips_in_base.mean(axis=0)
+        z_full = (hips @ rpy_to_matrix_zyx(roll, plane_pitch, yaw).T)[:, 2]
+        z_now = (hips @ rpy_to_matrix_zyx(roll, pitch, yaw).T)[:, 2]
+        return max(0.0, float((z_now - z_full).max()))
 
     def _within_reach(self, st: RobotState, com_tg: np.ndarray, R_tg: np.ndarray) -> np.ndarray:
         """The CoM target ``com_tg`` (3,) drawn back towards the CoM as far as the support legs of the next swing
