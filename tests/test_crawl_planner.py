@@ -288,6 +288,75 @@ def test_a_nose_caught_from_below_after_the_apex_gets_the_reflex_at_once(
         assert answered == 0 and len(started) >= len(windows) - 4, (answered, started)  # each at a next swing
 
 
+def _swings_after_a_missed_reflex(fraction: float | None, lands_short: bool) -> tuple[list[int], list[float]]:
+    """Every leg's first swing meets an obstacle just past its apex (55 % of its time: V-C's missed reflex,
+    pushed back 20 deg above the horizontal) and, with ``lands_short``, is set down where it was stopped;
+    otherwise the obstacle gives way and it lands on its foothold. Returns the legs in the order they lifted
+    off, and for every touchdown short of its foothold by more than a fifth of its step that share."""
+    params = ControllerParams(step_reflex=StepReflexParams(missed_restep_fraction=fraction))
+    crawl = SyntheticCrawl(params)
+    pl = crawl.planner
+    crawl.impact_force_n = 300.0
+    crawl.impact_dir = np.array([-0.94, 0.0, 0.342])
+    swung: set[int] = set()
+    order: list[int] = []
+    short: list[float] = []
+    while crawl.t < 16.0:
+        sw, leg = pl.swing, pl.sm.swing_leg
+        ts = crawl.t - pl.swing_t0
+        first = isinstance(sw, SwingTrajectory) and pl.phase is Phase.SWING and leg not in swung
+        grf = np.tile([0.0, 0.0, WEIGHT_N], (4, 1))
+        stop = first and ts >= 0.55 * sw.duration
+        if stop and lands_short:  # stopped (blocked, then set down) where the obstacle holds it
+            grf[leg] = crawl.impact_force_n * crawl.impact_dir if ts < 0.55 * sw.duration + 12 * DT else grf[leg]
+            crawl.vel[leg] = 0.0
+        elif stop and ts < 0.55 * sw.duration + 12 * DT:  # the obstacle gives way: on to the foothold
+            grf[leg] = crawl.impact_force_n * crawl.impact_dir
+        before = pl.swing
+        crawl.out = pl.update(crawl.t, synthetic_state(crawl.t, crawl.feet, crawl.vel, grf, crawl.com), Command(0.1))
+        if before is None and pl.swing is not None:
+            order.append(pl.sm.swing_leg)
+        if before is not None and pl.swing is None:  # a touchdown
+            swung.add(leg)
+            share = np.hypot(*(before.p_tg[:2] - crawl.feet[leg, :2])) / np.hypot(*(before.p_tg[:2] - before.p_lo[:2]))
+            if share > 0.2:
+                short.append(float(share))
+        crawl.com = crawl.out.trunk.com_pos.copy()
+        crawl.vel[:] = 0.0
+        if pl.phase is Phase.SWING and not (stop and lands_short and pl.swing is sw):
+            crawl.feet[pl.sm.swing_leg] = crawl.out.feet_pos[pl.sm.swing_leg]
+            crawl.vel[pl.sm.swing_leg] = crawl.out.feet_vel[pl.sm.swing_leg]
+        crawl.t += DT
+    return order, short
+
+
+@pytest.mark.parametrize(
+    ("fraction", "lands_short", "again"),
+    [(0.25, True, True), (None, True, False), (0.25, False, False)],
+    ids=["short-swings-again", "off-waits-its-turn", "on-its-foothold-waits"],
+)
+def test_a_swing_short_of_its_foothold_after_a_missed_reflex_swings_again(
+    fraction: float | None, lands_short: bool, again: bool
+) -> None:
+    """V-C schedules a missed reflex (an impact past the apex) for the leg's next swing. Ours
+    (``step_reflex.missed_restep_fraction``): when that swing also landed short of its foothold by more than the
+    share of its step, the leg swings again at once, with the reflex, instead of standing behind while the other
+    three swing (stairs course 1341 fell so). The synthetic feet are set down 40-45 % of their step short, so the
+    test takes a share of 0.25 (the default, 0.5, is what the closed loop was measured with). Landed on its
+    foothold, or with the rule off, the leg waits its turn."""
+    order, short = _swings_after_a_missed_reflex(fraction, lands_short)
+    assert len(order) >= 10
+    repeats = sum(1 for a, b in zip(order, order[1:], strict=False) if a == b)  # a leg lifting off twice running
+    if lands_short:
+        assert len(short) == 4 and all(0.35 < x < 0.5 for x in short), short  # each leg's first swing
+    else:
+        assert not short
+    if again:
+        assert repeats == 4 and order[:8:2] == order[1:8:2], order  # each short leg swung again at once
+    else:
+        assert repeats == 0 and sorted(order[:4]) == [0, 1, 2, 3], order
+
+
 def _durations(v: float, params: ControllerParams) -> tuple[float, float]:
     plan = default_step(np.array([v, 0.0]), 0.0, params.stepping)
     return phase_durations(plan.cycle_time / 4.0, params.stepping)

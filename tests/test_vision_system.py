@@ -66,6 +66,21 @@ def test_flights_stepped_down_with_the_trunk_lowered() -> None:
 
 
 @pytest.mark.slow
+def test_a_turning_flight_where_a_front_foot_lands_short_after_a_missed_reflex() -> None:
+    """benchmarks/stairs_courses.py's course 1341 (five rises of 15.3 cm on 41.3 cm treads turning 69.5 deg left,
+    full map, 0.088 m/s) fell at 47 s on 9ddd5ce: a front foot's missed reflex left it 28 cm short of its tread,
+    the trunk moved on through three swings, and at the leg's next lift-off its HFE stood at the stop. With
+    ``step_reflex.missed_restep_fraction`` the leg swings again at once and the course reaches its goal (63.6 s
+    measured)."""
+    from seeded_runs import run_table
+    from stairs_courses import stairs_course
+
+    m = run_table(stairs_course(1341))
+    assert m["success"] is True and m["fell"] is False, m["warnings"]
+    assert m["reflexes"].get("missed_restep", 0) >= 1
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [804, 840])
 def test_vision_flights_climbed_backwards_where_a_hind_foot_meets_a_nose_from_below(seed: int) -> None:
     """benchmarks/stairs_courses.py's straight flights 804 (five rises of 15.7 cm up, then down) and 840 (three of

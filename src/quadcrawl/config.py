@@ -252,6 +252,14 @@ class StepReflexParams(Schema, path="controller.step_reflex"):
         doc="ours: past the apex, a frontal impact whose force points 15 deg or more into the terrain (a riser's nose "
         "caught from below: the ground never pulls a foot down) starts the reflex at once instead of scheduling it",
     )
+    # stairs course 1341: a front foot's missed reflex left it 28 cm short of its tread; the trunk went on for three
+    # swings, the leg's HFE reached its stop and the robot fell backwards at its next swing
+    missed_restep_fraction: float | None = param(
+        0.5,
+        gt=0.0,
+        doc="ours: a swing whose impact was missed (its reflex scheduled) and whose touchdown lies short of its "
+        "foothold by more than this share of its step swings again at once (None in code: at its next turn)",
+    )
 
 
 @dataclass(frozen=True)

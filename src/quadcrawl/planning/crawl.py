@@ -160,6 +160,7 @@ class CrawlPlanner:
             self.zmp.reset()
         self.reschedules = 0  # active phases rescheduled after a set-point change (Section IV-D)
         self.resteps = 0  # stance feet lost and placed again (restep_lost_feet)
+        self.missed_resteps = 0  # swings short after a missed reflex, swung again (step_reflex.missed_restep_fraction)
         self.reach_limited = 0  # body motions drawn back within the support legs' torques (body_reach_torque_fraction)
         self.transitions: list[Transition] = []  # every transition so far (for logs and tests)
         self.contact_ticks = 0
@@ -681,6 +682,7 @@ class CrawlPlanner:
     def _touchdown(self, st: RobotState, leg: int) -> None:
         if self.swing is not None:  # how far the planned foothold's height was off the haptic touchdown's
             self.touchdown_errors.append(float(self.swing.p_tg[2] - st.feet_pos[leg, 2]))
+        again = self.swing is not None and self._short_after_missed_reflex(st, leg)
         self.slip.on_touchdown(leg, st.feet_pos[leg])
         self.feet_ref[leg] = st.feet_pos[leg]
         if self.p.rise_memory_swings:
@@ -690,6 +692,24 @@ class CrawlPlanner:
         self._follow_travel()
         if self.stairs_active and self._map is not None and self._map.use == "full":
             self._resequence(st, leg)
+        if again and self.sm.swing_again():  # after the stair mode's resequencing: this leg goes first
+            self.missed_resteps += 1
+            log.debug("leg %d landed short after a missed reflex at t=%.2f: it swings again", leg, st.t)
+
+    def _short_after_missed_reflex(self, st: RobotState, leg: int) -> bool:
+        """Ours: whether the swing of ``leg`` now touching down had its frontal impact in swing-down (V-C's missed
+        reflex, scheduled for the leg's next swing) and lands short of its foothold by more than
+        ``step_reflex.missed_restep_fraction`` of its step; such a leg swings again at once, the reflex with it.
+        Left for its next turn, it stands behind while the other three swing and the trunk moves on: on stairs
+        course 1341 (a turning flight of 15.3 cm rises) a front foot 28 cm short of its tread had its HFE at the
+        stop by then, and the robot fell backwards."""
+        fraction = self.p.step_reflex.missed_restep_fraction
+        if fraction is None or not self.step_reflex.pending[leg]:
+            return False
+        sw = self.swing
+        tx, ty = float(sw.p_tg[0]), float(sw.p_tg[1])
+        x, y = (float(v) for v in st.feet_pos[leg, :2])
+        return math.hypot(tx - x, ty - y) > fraction * math.hypot(tx - float(sw.p_lo[0]), ty - float(sw.p_lo[1]))
 
     def _travel_axis(self, st: RobotState) -> np.ndarray:
         """(3,) the base's X axis turned to the quadrant of travel (world): the blind swing frame's X, along which
@@ -859,8 +879,8 @@ class CrawlPlanner:
     # -- what others read -----------------------------------------------------------------------------------
     @property
     def reflexes(self) -> dict[str, int]:
-        """Reflex activations so far by name (Section V): step, height, slip (and lift, step_back, restep, and
-        reach, body motions drawn back within the support legs' torques, when they happened)."""
+        """Reflex activations so far by name (Section V): step, height, slip (and lift, step_back, restep,
+        missed_restep, and reach, body motions drawn back within the support legs' torques, when they happened)."""
         out = {"step": self.step_reflex.count, "height": self.height_reflex.count, "slip": self.slip.count}
         if self.trunk_lift.count:
             out["lift"] = self.trunk_lift.count
@@ -868,6 +888,8 @@ class CrawlPlanner:
             out["step_back"] = self.step_backs
         if self.resteps:
             out["restep"] = self.resteps
+        if self.missed_resteps:
+            out["missed_restep"] = self.missed_resteps
         if self.reach_limited:
             out["reach"] = self.reach_limited
         return out

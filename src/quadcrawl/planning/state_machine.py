@@ -157,6 +157,14 @@ class CrawlStateMachine:
         self.index = self.sequence.index(leg)
         return self._go(t, Phase.MOVE_BODY, leg)
 
+    def swing_again(self) -> bool:
+        """While a leg loads: make it the next swing leg as well (the sequence goes on after it once it has swung
+        again). Returns whether it was loading."""
+        if self.phase is not Phase.LOAD:
+            return False
+        self.index = (self.index - 1) % 4  # LOAD's end advances the index to this leg again
+        return True
+
     def change_sequence(self, sequence: tuple[int, ...]) -> None:
         """Go on in ``sequence`` from where the gait is: a leg unloading, swinging or loading keeps its turn;
         otherwise the next leg is the one after the leg that swung last, in the new order."""
