@@ -68,7 +68,7 @@ def test_flights_stepped_down_with_the_trunk_lowered() -> None:
 @pytest.mark.slow
 def test_a_turning_flight_where_a_front_foot_lands_short_after_a_missed_reflex() -> None:
     """benchmarks/stairs_courses.py's course 1341 (five rises of 15.3 cm on 41.3 cm treads turning 69.5 deg left,
-    full map, 0.088 m/s) fell at 47 s on 9ddd5ce: a front foot's missed reflex left it 28 cm short of its tread,
+    full map, 0.088 m/s) fell at 47 s on 9ddd5ce: a front foot's missed reflex left it 21 cm short of its foothold,
     the trunk moved on through three swings, and at the leg's next lift-off its HFE stood at the stop. With
     ``step_reflex.missed_restep_fraction`` the leg swings again at once and the course reaches its goal (63.6 s
     measured)."""

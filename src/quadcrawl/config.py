@@ -252,7 +252,7 @@ class StepReflexParams(Schema, path="controller.step_reflex"):
         doc="ours: past the apex, a frontal impact whose force points 15 deg or more into the terrain (a riser's nose "
         "caught from below: the ground never pulls a foot down) starts the reflex at once instead of scheduling it",
     )
-    # stairs course 1341: a front foot's missed reflex left it 28 cm short of its tread; the trunk went on for three
+    # stairs course 1341: a front foot's missed reflex left it 21 cm short of its foothold; the trunk went on for three
     # swings, the leg's HFE reached its stop and the robot fell backwards at its next swing
     missed_restep_fraction: float | None = param(
         0.5,

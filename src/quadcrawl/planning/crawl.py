@@ -701,7 +701,7 @@ class CrawlPlanner:
         reflex, scheduled for the leg's next swing) and lands short of its foothold by more than
         ``step_reflex.missed_restep_fraction`` of its step; such a leg swings again at once, the reflex with it.
         Left for its next turn, it stands behind while the other three swing and the trunk moves on: on stairs
-        course 1341 (a turning flight of 15.3 cm rises) a front foot 28 cm short of its tread had its HFE at the
+        course 1341 (a turning flight of 15.3 cm rises) a front foot 21 cm short of its foothold had its HFE at the
         stop by then, and the robot fell backwards."""
         fraction = self.p.step_reflex.missed_restep_fraction
         if fraction is None or not self.step_reflex.pending[leg]:
