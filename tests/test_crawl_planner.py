@@ -40,12 +40,16 @@ class SyntheticCrawl:
         self.impacts = 0  # ticks on which a foot was blocked
         self.impact_force_n = 150.0  # [N] the riser's push on a blocked foot
         self.impact_dir = np.array([-1.0, 0.0, 0.0])  # the push's direction: against forward travel
+        # True: a foot once blocked stays where it was stopped for the rest of its swing (set down there)
+        self.set_down_where_blocked = False
+        self._stopped: object | None = None  # the swing whose foot was stopped (set_down_where_blocked)
+        self.touchdowns_at: list[tuple[int, object, np.ndarray]] = []  # (leg, swing, foot) at every touchdown
 
     def run(self, until_t: float, command: Command, impact=None) -> None:
         while self.t < until_t:
             grf = np.tile([0.0, 0.0, WEIGHT_N], (4, 1))
             pl = self.planner
-            blocked = None
+            blocked = held = None
             if pl.phase is Phase.SWING and pl.swing is not None and impact is not None:
                 leg = pl.sm.swing_leg
                 if impact(pl, leg, self.t - pl.swing_t0):
@@ -53,16 +57,22 @@ class SyntheticCrawl:
                     self.vel[leg] = [0.0, 0.0, 0.35]
                     grf[leg] = self.impact_force_n * self.impact_dir  # the riser pushes the foot straight back
                     self.impacts += 1
-            swing_before = pl.swing
+                    if self.set_down_where_blocked:
+                        self._stopped = pl.swing
+                elif self.set_down_where_blocked and pl.swing is self._stopped:
+                    held = leg  # stays where it was stopped, on the ground
+            swing_before, leg_before = pl.swing, pl.sm.swing_leg
             self.out = pl.update(self.t, synthetic_state(self.t, self.feet, self.vel, grf, self.com), command)
             if swing_before is None and pl.swing is not None:
                 self.liftoffs.append((self.t, pl.sm.swing_leg, pl.swing))
+            if swing_before is not None and pl.swing is None:
+                self.touchdowns_at.append((leg_before, swing_before, self.feet[leg_before].copy()))
             # the world: the trunk follows its reference, free feet follow theirs, blocked feet stay
             self.com = self.out.trunk.com_pos.copy()
             if blocked is not None:
                 self.feet[blocked] += self.vel[blocked] * DT
             self.vel[:] = 0.0
-            if pl.phase is Phase.SWING and pl.sm.swing_leg != blocked:
+            if pl.phase is Phase.SWING and pl.sm.swing_leg not in (blocked, held):
                 leg = pl.sm.swing_leg
                 self.feet[leg] = self.out.feet_pos[leg]
                 self.vel[leg] = self.out.feet_vel[leg]
@@ -293,40 +303,23 @@ def _swings_after_a_missed_reflex(fraction: float | None, lands_short: bool) -> 
     pushed back 20 deg above the horizontal) and, with ``lands_short``, is set down where it was stopped;
     otherwise the obstacle gives way and it lands on its foothold. Returns the legs in the order they lifted
     off, and for every touchdown short of its foothold by more than a fifth of its step that share."""
-    params = ControllerParams(step_reflex=StepReflexParams(missed_restep_fraction=fraction))
-    crawl = SyntheticCrawl(params)
-    pl = crawl.planner
+    crawl = SyntheticCrawl(ControllerParams(step_reflex=StepReflexParams(missed_restep_fraction=fraction)))
     crawl.impact_force_n = 300.0
     crawl.impact_dir = np.array([-0.94, 0.0, 0.342])
-    swung: set[int] = set()
-    order: list[int] = []
-    short: list[float] = []
-    while crawl.t < 16.0:
-        sw, leg = pl.swing, pl.sm.swing_leg
-        ts = crawl.t - pl.swing_t0
-        first = isinstance(sw, SwingTrajectory) and pl.phase is Phase.SWING and leg not in swung
-        grf = np.tile([0.0, 0.0, WEIGHT_N], (4, 1))
-        stop = first and ts >= 0.55 * sw.duration
-        if stop and lands_short:  # stopped (blocked, then set down) where the obstacle holds it
-            grf[leg] = crawl.impact_force_n * crawl.impact_dir if ts < 0.55 * sw.duration + 12 * DT else grf[leg]
-            crawl.vel[leg] = 0.0
-        elif stop and ts < 0.55 * sw.duration + 12 * DT:  # the obstacle gives way: on to the foothold
-            grf[leg] = crawl.impact_force_n * crawl.impact_dir
-        before = pl.swing
-        crawl.out = pl.update(crawl.t, synthetic_state(crawl.t, crawl.feet, crawl.vel, grf, crawl.com), Command(0.1))
-        if before is None and pl.swing is not None:
-            order.append(pl.sm.swing_leg)
-        if before is not None and pl.swing is None:  # a touchdown
-            swung.add(leg)
-            share = np.hypot(*(before.p_tg[:2] - crawl.feet[leg, :2])) / np.hypot(*(before.p_tg[:2] - before.p_lo[:2]))
-            if share > 0.2:
-                short.append(float(share))
-        crawl.com = crawl.out.trunk.com_pos.copy()
-        crawl.vel[:] = 0.0
-        if pl.phase is Phase.SWING and not (stop and lands_short and pl.swing is sw):
-            crawl.feet[pl.sm.swing_leg] = crawl.out.feet_pos[pl.sm.swing_leg]
-            crawl.vel[pl.sm.swing_leg] = crawl.out.feet_vel[pl.sm.swing_leg]
-        crawl.t += DT
+    crawl.set_down_where_blocked = lands_short
+
+    def first_swing_past_apex(pl: CrawlPlanner, leg: int, ts: float) -> bool:
+        sw = pl.swing  # the leg's first swing: every lift-off of the leg so far is this one
+        first = isinstance(sw, SwingTrajectory) and all(lg != leg or s is sw for _, lg, s in crawl.liftoffs)
+        return first and 0.55 * sw.duration <= ts < 0.55 * sw.duration + 12 * DT
+
+    crawl.run(16.0, Command(0.1), impact=first_swing_past_apex)
+    order = [leg for _, leg, _ in crawl.liftoffs]
+    short = []
+    for _, sw, foot in crawl.touchdowns_at:
+        share = np.hypot(*(sw.p_tg[:2] - foot[:2])) / np.hypot(*(sw.p_tg[:2] - sw.p_lo[:2]))
+        if share > 0.2:
+            short.append(float(share))
     return order, short
 
 
@@ -341,7 +334,7 @@ def test_a_swing_short_of_its_foothold_after_a_missed_reflex_swings_again(
     """V-C schedules a missed reflex (an impact past the apex) for the leg's next swing. Ours
     (``step_reflex.missed_restep_fraction``): when that swing also landed short of its foothold by more than the
     share of its step, the leg swings again at once, with the reflex, instead of standing behind while the other
-    three swing (stairs course 1341 fell so). The synthetic feet are set down 40-45 % of their step short, so the
+    three swing (stairs course 1341 fell so). The synthetic feet are set down 43-49 % of their step short, so the
     test takes a share of 0.25 (the default, 0.5, is what the closed loop was measured with). Landed on its
     foothold, or with the rule off, the leg waits its turn."""
     order, short = _swings_after_a_missed_reflex(fraction, lands_short)

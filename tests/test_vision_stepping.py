@@ -426,19 +426,22 @@ def test_stair_mode_auto_turns_on_before_a_flight_and_off_on_flat_ground() -> No
     assert not crawl_on(m, "z_only", 3.0)[0].stairs_active  # the stair mode needs the full map
 
 
-def _stair_body_motions(direction: int, params: ControllerParams | None = None) -> list[tuple[float, float, float]]:
+def _stair_body_motions(
+    monkeypatch, direction: int, params: ControllerParams | None = None
+) -> list[tuple[float, float, float]]:
     """(target pitch [rad], terrain plane's pitch [rad], CoM target's height above eq. (2)'s [m]) of every
-    stair-mode body motion while crawling at 0.1 m/s onto a flight of 14 cm x 48 cm steps going up
-    (``direction`` 1) or down (-1) along the travel (the synthetic world: trunk and feet follow the references,
-    a swing foot stops on the steps)."""
+    stair-mode body motion of :func:`crawl_on` at 0.1 m/s onto a flight of 14 cm x 48 cm steps going up
+    (``direction`` 1) or down (-1) along the travel."""
     m = GridMap(stairs_profile(0.5, 0.14, 0.48, 5, direction), x_range=(-1.0, 4.0))
-    pl = CrawlPlanner(params or ControllerParams(), HIPS)
-    start, within = pl._start_body_motion, pl._within_reach
+    start, within = CrawlPlanner._start_body_motion, CrawlPlanner._within_reach
     motions, asked = [], []
-    pl._within_reach = lambda st, com_tg, R_tg: asked.append(com_tg.copy()) or within(st, com_tg, R_tg)
 
-    def recorded(t, st):
-        start(t, st)
+    def within_recorded(pl, st, com_tg, R_tg):
+        asked.append(com_tg.copy())  # the target before the torque check draws it back
+        return within(pl, st, com_tg, R_tg)
+
+    def start_recorded(pl, t, st):
+        start(pl, t, st)
         if pl.stairs_active:
             rpy = pl.body.rpy.eval(pl.body.rpy.duration)[0]
             proj = support_triangle_target(st.feet_pos[:, :2], pl.sm.swing_leg, pl.p.com_margin_m)
@@ -446,30 +449,19 @@ def _stair_body_motions(direction: int, params: ControllerParams | None = None) 
             plane_pitch = terrain_roll_pitch(pl.plane.normal, float(rpy[2]))[1]
             motions.append((float(rpy[1]), plane_pitch, float(asked[-1][2] - eq2[2])))
 
-    pl._start_body_motion = recorded
-    feet = FEET0.copy()
-    pl.reset(COM0, 0.0, feet)
-    com, vel, t = COM0.copy(), np.zeros((4, 3)), 0.0
-    grf = np.tile([0.0, 0.0, 200.0], (4, 1))
-    while t < 20.0:
-        out = pl.update(t, synthetic_state(t, feet, vel, grf, com), Command(0.1), MapView(m, "full"))
-        com = out.trunk.com_pos.copy()
-        vel[:] = 0.0
-        if pl.phase is Phase.SWING:
-            leg = pl.sm.swing_leg
-            ref = out.feet_pos[leg]
-            feet[leg] = (ref[0], ref[1], max(ref[2], float(m.height(ref[0], ref[1]))))  # not into the steps
-            vel[leg] = out.feet_vel[leg]
-        t += DT
+    with monkeypatch.context() as mp:
+        mp.setattr(CrawlPlanner, "_within_reach", within_recorded)
+        mp.setattr(CrawlPlanner, "_start_body_motion", start_recorded)
+        crawl_on(m, "full", 20.0, params)
     return motions
 
 
-def test_stair_mode_halves_the_pitch_and_lowers_the_trunk_stepping_down() -> None:
+def test_stair_mode_halves_the_pitch_and_lowers_the_trunk_stepping_down(monkeypatch) -> None:
     """In stair mode the trunk takes half the terrain plane's pitch (at the full pitch a front leg's HFE met its
     limit climbing, a hind leg's stepping down). On a flight up the CoM target is eq. (2)'s; on a flight down it
     is lowered until the front hips stand as low as at the full pitch: by d (sin(theta) - sin(theta / 2)), d the
     front hips' distance ahead of the hips' centre (0.37 m here), the trunk level across (no roll)."""
-    up, down = _stair_body_motions(1), _stair_body_motions(-1)
+    up, down = _stair_body_motions(monkeypatch, 1), _stair_body_motions(monkeypatch, -1)
     tilted_up = [m for m in up if m[1] < -0.05]  # nose up: the plane rises ahead
     tilted_down = [m for m in down if m[1] > 0.05]
     assert len(tilted_up) >= 3 and len(tilted_down) >= 3
@@ -477,10 +469,10 @@ def test_stair_mode_halves_the_pitch_and_lowers_the_trunk_stepping_down() -> Non
         assert pitch == pytest.approx(0.5 * plane, abs=1e-9)
     for _pitch, _plane, dz in tilted_up:
         assert dz == pytest.approx(0.0, abs=1e-9)
-    for _pitch, plane, dz in tilted_down:  # 2.7-5.3 cm here
+    for _pitch, plane, dz in tilted_down:  # 2.7-5.5 cm here
         assert dz == pytest.approx(-0.37 * (math.sin(plane) - math.sin(0.5 * plane)), abs=2e-3)
     off = ControllerParams.from_table({"vision": {"stair_descent_lowering": False}})
-    kept = [m for m in _stair_body_motions(-1, off) if m[1] > 0.05]
+    kept = [m for m in _stair_body_motions(monkeypatch, -1, off) if m[1] > 0.05]
     assert kept and all(dz == pytest.approx(0.0, abs=1e-9) for *_, dz in kept)
 
 

@@ -141,7 +141,7 @@ class CrawlPlanner:
         self.sp = params.stepping
         self.hips_in_base = np.asarray(hips_in_base, dtype=float)
         # the hips relative to their centre, in the trunk's horizontal frame (the footholds' reference)
-        centred = self.hips_in_base - self.hips_in_base.mean(axis=0)
+        self._hips_centred = centred = self.hips_in_base - self.hips_in_base.mean(axis=0)  # (4, 3) [m]
         self._hips_h = [np.array([h[0], h[1], 0.0]) for h in centred]
         self.sm = CrawlStateMachine(params.sequence, 1.0, 1.0, self.sp.load_unload_time_s)
         self.terrain = TerrainEstimator(params.terrain)
@@ -299,8 +299,8 @@ class CrawlPlanner:
         its hip (its leg reaches 0.765 m). The full pitch puts them lower, but turns the trailing legs towards
         their HFE stops (stairs course 1120 fell so). Lowering the trunk by this much instead gives the leading hips
         the full pitch's height and leaves the trailing legs' angles to the trunk as at ``pitch``."""
-        hips = self.hips_in_base - self.hips_in_base.mean(axis=0)
-        z_full = (hips @ rpy_to_matrix_zyx(roll, plane_pitch, yaw).T)[:, 2]
+        hips = self._hips_centred
+        z_full = (hips @ rpy_to_matrix_zyx(roll, plane_pitch, yaw).T)[:, 2]  # the rotated hips' heights
         z_now = (hips @ rpy_to_matrix_zyx(roll, pitch, yaw).T)[:, 2]
         return max(0.0, float((z_now - z_full).max()))
 
