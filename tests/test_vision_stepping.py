@@ -330,11 +330,20 @@ COM0 = np.array([0.0, 0.0, 0.52])
 DT = 1.0 / 250.0
 
 
-def crawl_on(height_map, use: str | None, until_t: float, params: ControllerParams | None = None):
-    """The planner in a world where the trunk and the swing foot follow their references exactly and a swing
-    foot touches down where it meets the map (or at its reference's end); returns the planner and every
-    swing's (leg, sampled reference (n, 3))."""
-    pl = CrawlPlanner(params or ControllerParams(), HIPS)
+def crawl_on(
+    height_map,
+    use: str | None,
+    until_t: float,
+    params: ControllerParams | None = None,
+    command: Command | None = None,
+    kinematics=None,
+):
+    """The planner (with ``kinematics``, a LegKinematics, where given) in a world where the trunk and the swing
+    foot follow their references exactly and a swing foot touches down where it meets the map (or at its
+    reference's end), at the set-point ``command`` (None: 0.1 m/s forward); returns the planner and every swing's
+    (leg, sampled reference (n, 3))."""
+    command = command or Command(0.1)
+    pl = CrawlPlanner(params or ControllerParams(), HIPS, kinematics=kinematics)
     feet = FEET0.copy()
     pl.reset(COM0, 0.0, feet)
     com, vel, t = COM0.copy(), np.zeros((4, 3)), 0.0
@@ -343,7 +352,7 @@ def crawl_on(height_map, use: str | None, until_t: float, params: ControllerPara
     while t < until_t:
         grf = np.tile([0.0, 0.0, 200.0], (4, 1))
         before = pl.swing
-        out = pl.update(t, synthetic_state(t, feet, vel, grf, com), Command(0.1), view)
+        out = pl.update(t, synthetic_state(t, feet, vel, grf, com), command, view)
         if before is None and pl.swing is not None:
             swings.append((pl.sm.swing_leg, []))
         com = out.trunk.com_pos.copy()

@@ -71,13 +71,16 @@ def test_a_turning_flight_where_a_front_foot_lands_short_after_a_missed_reflex()
     full map, 0.088 m/s) fell at 47 s on 9ddd5ce: a front foot's missed reflex left it 21 cm short of its foothold,
     the trunk moved on through three swings, and at the leg's next lift-off its HFE stood at the stop. With
     ``step_reflex.missed_restep_fraction`` the leg swings again at once and the course reaches its goal (63.6 s
-    measured)."""
+    measured). Since ``vision.stair_lift_room`` (session 14) that foot no longer lands short there (67.2 s to the
+    goal, no restep): the restep is checked with it off, as the course ran when the rule was made."""
     from seeded_runs import run_table
     from stairs_courses import stairs_course
 
-    m = run_table(stairs_course(1341))
+    m = run_table(stairs_course(1341), ["controller.vision.stair_lift_room=false"])
     assert m["success"] is True and m["fell"] is False, m["warnings"]
     assert m["reflexes"].get("missed_restep", 0) >= 1
+    m = run_table(stairs_course(1341))
+    assert m["success"] is True and m["fell"] is False, m["warnings"]
 
 
 @pytest.mark.slow

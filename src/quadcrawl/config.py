@@ -351,6 +351,16 @@ class VisionParams(Schema, path="controller.vision"):
         doc="ours: on a flight down the trunk is lowered until its downhill hips stand as low as the plane's full "
         "pitch would put them",
     )
+    # stairs courses 832 and 836 crossed backwards (15-16 cm rises): a hind foot that led up the flight stood 6 cm
+    # before the next riser with its HFE at the stop; folding its knee drove it into the riser, and the robot fell
+    stair_lift_room: bool = param(
+        True,
+        doc="ours: in stair mode the body motion before a swing whose foot stands before a higher riser moves the "
+        "trunk back, inside the support triangle, until that leg can lift its foot over the riser's nose",
+    )
+    stair_lift_shift_max_m: float = param(
+        0.10, unit="m", gt=0.0, doc="ours: the farthest the trunk moves back for a foot to lift over a riser's nose"
+    )
     # template-vision seeds 0-2: 56, 94, 69 shin contacts with it, 80, 135, 136 without (blind: 90, 122, 88; README)
     conservative_everywhere: bool = param(
         True, doc="ours: conservative stepping with every full map (the paper: in stair mode only)"

@@ -42,6 +42,7 @@ __all__ = [
     "robot_height",
     "inside_triangle",
     "barycentric_shares",
+    "lift_room_shift",
     "reachable_fraction",
     "stable_fraction",
     "support_triangle_target",
@@ -206,6 +207,72 @@ def reachable_fraction(
         else:
             hi = mid
     return lo
+
+
+def lift_room_shift(
+    kinematics: LegKinematics,
+    q_now: np.ndarray,
+    feet: np.ndarray,
+    leg: int,
+    point: np.ndarray,
+    com_tg: np.ndarray,
+    R_tg: np.ndarray,
+    com_in_base: np.ndarray,
+    direction: np.ndarray,
+    tri: np.ndarray,
+    depth_m: float,
+    max_shift_m: float,
+    iterations: int = 8,
+) -> float:
+    """[m] how far the CoM target ``com_tg`` (3,) must move along ``direction`` (3,) for the leg ``leg`` to reach
+    ``point`` (3,) [m] (world) with the trunk there at the orientation ``R_tg`` (ours; README, room to lift over a
+    riser). The shift is measured horizontally: the target moves by shift * ``direction`` with direction's xy
+    scaled to a unit vector (its z, scaled alike, the rise per metre: along a terrain plane, say).
+
+    The other feet stay at ``feet`` (4, 3) [m]; the legs follow by inverse kinematics from ``q_now`` (12,), the
+    joint box included: a point past a joint's stop is out of reach. ``com_in_base`` (3,) [m] is the CoM in the
+    base frame. The move is at most ``max_shift_m``, and no farther than keeps the CoM (its xy) ``depth_m`` inside
+    the support triangle ``tri`` (3, 2) (its :func:`~quadcrawl.mathx.polygon.stability_margin`). Returns 0 when
+    the point is reached at ``com_tg``, the least shift found by bisection that reaches it, or the largest allowed
+    shift when none does (the nearest the trunk may come)."""
+    u = np.array(direction, dtype=float)
+    norm = float(np.hypot(u[0], u[1]))
+    if norm < 1e-9:
+        return 0.0
+    u /= norm
+    offset = R_tg @ com_in_base
+    targets = np.asarray(feet, dtype=float).copy()
+    targets[leg] = point
+
+    def reached(shift: float) -> bool:
+        base = com_tg + shift * u - offset
+        res = kinematics.inverse((targets - base) @ R_tg, q_now)
+        return bool(res.residual[leg] < 1e-3)
+
+    def stable(shift: float) -> bool:
+        return stability_margin((com_tg + shift * u)[:2], tri) >= depth_m
+
+    if reached(0.0):
+        return 0.0
+    if not stable(0.0):
+        return 0.0  # the target itself is shallow: no room to move it
+    # the largest stable shift (the depth is concave along the line)
+    allowed = max_shift_m if stable(max_shift_m) else _bracket(stable, 0.0, max_shift_m, iterations)[0]
+    if allowed <= 0.0 or not reached(allowed):
+        return allowed
+    return _bracket(reached, 0.0, allowed, iterations)[1]  # the least shift that reaches the point
+
+
+def _bracket(test, a: float, b: float, iterations: int) -> tuple[float, float]:
+    """Bisection of [a, b] where ``test(a) != test(b)``: the last (a, b), a on a's side, b on b's."""
+    side_a = test(a)
+    for _ in range(iterations):
+        mid = 0.5 * (a + b)
+        if test(mid) == side_a:
+            a = mid
+        else:
+            b = mid
+    return a, b
 
 
 def _closest_in_triangle(p: np.ndarray, tri: np.ndarray) -> np.ndarray:

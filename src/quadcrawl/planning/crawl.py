@@ -45,6 +45,7 @@ from quadcrawl.planning.body_motion import (
     BodyMotion,
     com_target_on_slope,
     friction_limited_duration,
+    lift_room_shift,
     reachable_fraction,
     robot_height,
     stable_fraction,
@@ -52,7 +53,13 @@ from quadcrawl.planning.body_motion import (
     yaw_from_ipsilateral_feet,
 )
 from quadcrawl.planning.clearance import optimise_clearance
-from quadcrawl.planning.stairs import conservative_foothold, detect_stairs, resequence_leg, step_back_foothold
+from quadcrawl.planning.stairs import (
+    conservative_foothold,
+    detect_stairs,
+    resequence_leg,
+    riser_lift_point,
+    step_back_foothold,
+)
 from quadcrawl.planning.state_machine import (
     CrawlStateMachine,
     Phase,
@@ -203,7 +210,16 @@ class CrawlPlanner:
         self._map: MapView | None = None
         self.stairs_active = False
         self.vision_counts = dict.fromkeys(
-            ("footholds", "fallbacks", "full", "conservative_shifts", "resequences", "stair_body_motions"), 0
+            (
+                "footholds",
+                "fallbacks",
+                "full",
+                "conservative_shifts",
+                "resequences",
+                "stair_body_motions",
+                "lift_room_shifts",
+            ),
+            0,
         )
         # (t, leg, lift-off foot (3,), foothold (3,), step height [m], apex ratio, map used, stair mode) per swing
         self.swing_log: list[tuple] = []
@@ -284,7 +300,9 @@ class CrawlPlanner:
             plane_pitch, pitch = pitch, pitch * self.p.vision.stair_pitch_fraction
             if self.p.vision.stair_descent_lowering and float(self._travel_axis(st) @ self.plane.normal) > 0.0:
                 com_tg[2] -= self._downhill_hip_drop(roll, plane_pitch, pitch, yaw_tg)  # the plane falls ahead
-        com_tg = self._within_reach(st, com_tg, rpy_to_matrix_zyx(roll, pitch, yaw_tg))
+        R_tg = rpy_to_matrix_zyx(roll, pitch, yaw_tg)
+        com_tg = self._room_to_lift(st, com_tg, R_tg)
+        com_tg = self._within_reach(st, com_tg, R_tg)
         duration = self._body_motion_duration(com_tg - st.com, self.sm.t_move_body)
         if duration > self.sm.t_move_body:
             self.sm.hold_phase(duration)
@@ -303,6 +321,52 @@ class CrawlPlanner:
         z_full = (hips @ rpy_to_matrix_zyx(roll, plane_pitch, yaw).T)[:, 2]  # the rotated hips' heights
         z_now = (hips @ rpy_to_matrix_zyx(roll, pitch, yaw).T)[:, 2]
         return max(0.0, float((z_now - z_full).max()))
+
+    def _room_to_lift(self, st: RobotState, com_tg: np.ndarray, R_tg: np.ndarray) -> np.ndarray:
+        """The CoM target ``com_tg`` (3,) moved back against the travel, along the terrain plane, as far as the
+        next swing's leg needs to lift its foot over the nose of a higher riser ahead of it (ours,
+        ``vision.stair_lift_room``; README, room to lift over a riser). At most ``vision.stair_lift_shift_max_m``,
+        and the target stays ``body_reach_depth_m`` inside the support triangle (its ZMP there). Only in stair
+        mode (the full map)."""
+        vp = self.p.vision
+        if not (self.stairs_active and vp.stair_lift_room) or self.kinematics is None or self._map is None:
+            return com_tg
+        leg = self.sm.swing_leg
+        u = self._travel_axis(st)
+        point = riser_lift_point(
+            st.feet_pos[leg],
+            u,
+            self._map.height_map,
+            foot_radius_m=self.foot_radius,
+            look_ahead_m=self.sp.step_length_max_x_m,
+            flat_m=vp.flat_tol_m,
+            margin_m=vp.clearance_margin_m,
+        )
+        if point is None:
+            return com_tg
+        zmp = self.zmp_offset
+        legs = [i for i in range(4) if i != leg]
+        n = self.plane.normal
+        b = -u[:2] / float(np.hypot(u[0], u[1]))  # back against the travel, horizontally
+        back = np.array([b[0], b[1], -float(n[0] * b[0] + n[1] * b[1]) / float(n[2])])  # along the plane
+        shift = lift_room_shift(
+            self.kinematics,
+            st.q,
+            st.feet_pos,
+            leg,
+            point,
+            com_tg,
+            R_tg,
+            st.R_WB.T @ (st.com - st.base_pos),
+            back,
+            st.feet_pos[legs, :2] + zmp,  # the ZMP stands in the triangle: the CoM in the triangle moved by it
+            self.p.body_reach_depth_m,
+            vp.stair_lift_shift_max_m,
+        )
+        if shift <= 0.0:
+            return com_tg
+        self.vision_counts["lift_room_shifts"] += 1
+        return com_tg + shift * back  # its height above the plane kept
 
     def _within_reach(self, st: RobotState, com_tg: np.ndarray, R_tg: np.ndarray) -> np.ndarray:
         """The CoM target ``com_tg`` (3,) drawn back towards the CoM as far as the support legs of the next swing

@@ -19,6 +19,8 @@ resequencing of the gait, and conservative stepping, as pure functions of a heig
   plane (along the step's horizontal direction) to the nearest place where it is flat for ``edge_margin_m``
   on both sides.
 - **Clearance against the step's edge** (VII-B 3) is eq. (16) itself (:mod:`quadcrawl.planning.clearance`).
+- **Room to lift over a riser** (ours, :func:`riser_lift_point`): the point a foot standing before a higher
+  riser must reach to pass its nose, for the body motion before its swing to keep it within the leg's joints.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ __all__ = [
     "level_runs",
     "profile_risers",
     "resequence_leg",
+    "riser_lift_point",
     "step_back_foothold",
 ]
 
@@ -231,6 +234,13 @@ def _flat_at(
     return map_height(height_map, xy[0], xy[1])
 
 
+def _unit_xy(d: np.ndarray, tol: float) -> np.ndarray | None:
+    """The horizontal unit vector (2,) along ``d`` (its xy), None when it is shorter than ``tol``."""
+    d = np.asarray(d, dtype=float)[:2]
+    length = float(np.hypot(d[0], d[1]))
+    return None if length < tol else d / length
+
+
 def conservative_foothold(
     foot: np.ndarray,
     target: np.ndarray,
@@ -250,11 +260,9 @@ def conservative_foothold(
     it is already away from any edge, when the step has no horizontal direction, or when no shift finds level
     ground (the map is then no help: the blind or eq. 14 foothold stays)."""
     tg = np.array(target, dtype=float)
-    d = tg[:2] - np.asarray(foot, dtype=float)[:2]
-    length = float(np.hypot(d[0], d[1]))
-    if length < 1e-6:
+    u = _unit_xy(tg[:2] - np.asarray(foot, dtype=float)[:2], 1e-6)
+    if u is None:
         return tg, 0.0
-    u = d / length
     steps = int(round(max_shift_m / spacing_m))
     for k in range(steps + 1):
         for shift in (k * spacing_m, -k * spacing_m) if k else (0.0,):
@@ -283,11 +291,9 @@ def step_back_foothold(
     ``flat_m`` for ``edge_margin_m`` on both sides (:func:`conservative_foothold`'s test, backwards only:
     forward lies the nose). Returns the place on the map's surface (3,) [m] (its z the map's height), or None
     when there is none (an unknown map there, no level ground within reach)."""
-    d = np.asarray(direction, dtype=float)[:2]
-    length = float(np.hypot(d[0], d[1]))
-    if length < 1e-9:
+    u = _unit_xy(direction, 1e-9)
+    if u is None:
         return None
-    u = d / length
     f = np.asarray(foot, dtype=float)[:2]
     for k in range(int(round(max_shift_m / spacing_m)) + 1):
         xy = f - k * spacing_m * u
@@ -295,3 +301,39 @@ def step_back_foothold(
         if math.isfinite(z):
             return np.array([xy[0], xy[1], z])
     return None
+
+
+def riser_lift_point(
+    foot: np.ndarray,
+    direction: np.ndarray,
+    height_map: HeightQuery,
+    *,
+    foot_radius_m: float,
+    look_ahead_m: float,
+    flat_m: float,
+    margin_m: float,
+    samples: int = 31,
+) -> np.ndarray | None:
+    """Ours (README, room to lift over a riser): the point (3,) [m] a foot ``foot`` (3,) [m] (its centre) standing
+    before a higher riser must reach to pass that riser's nose: ``foot_radius_m`` short of the riser along the
+    horizontal ``direction`` (2,) and ``margin_m`` above the nose with its lowest point. The riser is the first
+    place within ``look_ahead_m`` along ``direction`` where the map stands more than ``flat_m`` above the foot's
+    lowest point, its nose the highest known height within ``foot_radius_m`` beyond it (``samples`` points of the
+    map's slice). None when there is none (level or falling ground ahead, an unknown map there)."""
+    u = _unit_xy(direction, 1e-9)
+    if u is None or look_ahead_m <= 0.0:
+        return None
+    f = np.asarray(foot, dtype=float)
+    s = np.linspace(0.0, look_ahead_m, int(samples))
+    xy = f[:2] + s[:, None] * u
+    h = np.asarray(height_map.heights_at(xy), dtype=float)  # NaN where unknown
+    ground = float(f[2]) - foot_radius_m
+    above = h > ground + flat_m  # NaN (unknown) is never above
+    if not bool(above.any()):
+        return None
+    i = int(np.argmax(above))
+    nose_cells = (s >= s[i]) & (s <= s[i] + foot_radius_m)
+    nose = float(np.nanmax(np.where(nose_cells, h, np.nan)))
+    back = max(float(s[i]) - foot_radius_m, 0.0)  # the foot's centre one radius short of the riser's face
+    p = f[:2] + back * u
+    return np.array([p[0], p[1], nose + foot_radius_m + margin_m])
