@@ -205,11 +205,11 @@ def test_every_leading_foot_before_a_riser_is_left_room_to_lift(monkeypatch) -> 
     depth, most = ControllerParams().body_reach_depth_m, ControllerParams().vision.stair_lift_shift_max_m
     seen = _stair_lifts(monkeypatch)
     moved = [s for s in seen if s[1] > 0.0]
-    assert len(seen) >= 8 and len(moved) >= 4  # 25 and 6 measured
+    assert len(seen) >= 8 and len(moved) >= 4  # 20 and 6 measured
     for reached, shift, margin in seen:
         assert reached or shift == pytest.approx(most) or margin == pytest.approx(depth, abs=5e-3)
     off = _stair_lifts(monkeypatch, ControllerParams.from_table({"vision": {"stair_lift_room": False}}))
-    assert sum(not reached for reached, _, _ in off) >= 2
+    assert sum(not reached for reached, _, _ in off) >= 2  # 7 of 20 measured
 
 
 @pytest.mark.slow
