@@ -165,6 +165,21 @@ def test_the_planner_moves_the_body_target_back_before_a_leg_that_must_lift_over
     assert pl_off.vision_counts["lift_room_shifts"] == 0
 
 
+def test_hyqs_com_stands_ahead_of_its_hips_centre() -> None:
+    """The README's reason why a flight climbed backwards needs the rule more than one climbed forwards: at the
+    default posture HyQ's CoM (Pinocchio's) stands 3.9 cm ahead of its hips' centre, so the body motion, which
+    places the CoM in the support triangle, leaves the hind hips ~8 cm farther ahead of it walking backwards than
+    the front hips walking forwards."""
+    import pinocchio as pin
+
+    robot = RobotModel()
+    p = ControllerParams()
+    q = np.array([*p.posture_front, *p.posture_front, *p.posture_hind, *p.posture_hind])
+    com = pin.centerOfMass(robot.model, robot.model.createData(), robot.q_pin(np.zeros(3), np.array([0, 0, 0, 1.0]), q))
+    ahead = float(com[0] - robot.hips_in_base[:, 0].mean())
+    assert ahead == pytest.approx(0.039, abs=1e-3)
+
+
 def _stair_lifts(monkeypatch, params: ControllerParams | None = None) -> list[tuple[bool, float, float]]:
     """Every stair-mode body motion of :func:`crawl_on` (HyQ's kinematics) climbing backwards at 0.1 m/s up a
     flight of 16 cm x 45 cm steps whose next swing's foot stands before a riser: (the riser's lift point reached

@@ -357,7 +357,7 @@ class CrawlPlanner:
             point,
             com_tg,
             R_tg,
-            st.R_WB.T @ (st.com - st.base_pos),
+            st.com_in_base,
             back,
             st.feet_pos[legs, :2] + zmp,  # the ZMP stands in the triangle: the CoM in the triangle moved by it
             self.p.body_reach_depth_m,
@@ -382,7 +382,7 @@ class CrawlPlanner:
         s_min = stable_fraction(st.com[:2] - zmp, com_tg[:2] - zmp, st.feet_pos[legs, :2], self.p.body_reach_depth_m)
         if s_min >= 1.0:
             return com_tg
-        com_in_base = st.R_WB.T @ (st.com - st.base_pos)
+        com_in_base = st.com_in_base
         weight = self.mass_kg * GRAVITY
         s = reachable_fraction(
             self.kinematics, st.q, st.feet_pos, legs, st.com, com_tg, R_tg, com_in_base, zmp, weight, fraction, s_min
