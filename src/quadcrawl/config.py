@@ -23,6 +23,7 @@ __all__ = [
     "ControllerParams",
     "DisturbanceObserverParams",
     "HeightReflexParams",
+    "LineHoldParams",
     "PerceptionQualityParams",
     "RENAMED_KEYS",
     "SIM_DT",
@@ -269,6 +270,20 @@ class HeightReflexParams(Schema, path="controller.height_reflex"):
     enabled: bool = param(True, doc="lower the trunk when the searching leg nears its workspace limit (V-B)")
     margin_m: float = param(0.06, unit="m", ge=0.0, doc="distance to the workspace limit that starts it")
     max_m: float = param(0.12, unit="m", ge=0.0, doc="largest lowering")
+
+
+@dataclass(frozen=True)
+class LineHoldParams(Schema, path="controller.line_hold"):
+    """The line of travel of a straight set-point held as the heading is (ours; planning/line_hold.py)."""
+
+    enabled: bool = param(
+        True, doc="ours: footholds move back towards the line a straight set-point started on (no yaw rate)"
+    )
+    # crawling sideways at 0.062 m/s HyQ's feet sat 0-10 cm apart as they crept 13 cm in 40 s (feet sliding at
+    # touchdown); forwards on flat ground its feet stayed within 4 cm of their start line in 46 s
+    deadband_m: float = param(0.05, unit="m", ge=0.0, doc="the feet's centroid this far from the line is left alone")
+    gain: float = param(0.5, gt=0.0, le=1.0, doc="the share of the distance beyond the deadband a lift-off takes back")
+    max_shift_m: float = param(0.03, unit="m", ge=0.0, doc="the largest shift of one foothold")
 
 
 @dataclass(frozen=True)
@@ -648,6 +663,7 @@ class ControllerParams(Schema, path="controller"):
     step_reflex: StepReflexParams = param(StepReflexParams(), doc="step reflex (Section V-C)")
     height_reflex: HeightReflexParams = param(HeightReflexParams(), doc="height reflex (Section V-B)")
     slip: SlipParams = param(SlipParams(), doc="slip detection (Section V-A)")
+    line_hold: LineHoldParams = param(LineHoldParams(), doc="the line of travel held (ours)")
     vision: VisionParams = param(
         VisionParams(), doc="vision stepping, clearance optimisation, stair mode (IV-B, IV-C, VII-B)"
     )

@@ -53,6 +53,7 @@ from quadcrawl.planning.body_motion import (
     yaw_from_ipsilateral_feet,
 )
 from quadcrawl.planning.clearance import optimise_clearance
+from quadcrawl.planning.line_hold import LineHold
 from quadcrawl.planning.stairs import (
     conservative_foothold,
     detect_stairs,
@@ -156,6 +157,8 @@ class CrawlPlanner:
         self.step_reflex = StepReflex(params.step_reflex)
         self.trunk_lift = TrunkLift(params.step_reflex)  # a reflex at a joint limit raises the trunk (ours)
         self.height_reflex = HeightReflex(params.height_reflex, params.touchdown.search_speed_mps)
+        lh = params.line_hold
+        self.line_hold = LineHold(lh.deadband_m, lh.gain, lh.max_shift_m) if lh.enabled else None
         self.reset(np.zeros(3), 0.0, np.zeros((4, 3)))
 
     # -- set-up -------------------------------------------------------------------------------------------
@@ -177,6 +180,8 @@ class CrawlPlanner:
         self.step_reflex.reset()
         self.trunk_lift.reset()
         self.height_reflex.reset()
+        if self.line_hold is not None:
+            self.line_hold.reset()
         self.liftoff_z = np.array(self.feet_ref[:, 2])  # [m] each leg's last lift-off height (world)
         self.rises: deque[float] = deque(maxlen=max(self.p.rise_memory_swings, 1))  # sensed rises [m]
         com = np.asarray(com_pos, dtype=float)
@@ -404,7 +409,10 @@ class CrawlPlanner:
         this leg's last swing starts it (V-C)."""
         leg = self.sm.swing_leg
         lo = st.feet_pos[leg]
-        target = self._blind_target(st, leg)
+        shift = None
+        if self.line_hold is not None and self.last_cmd is not None:
+            shift = self.line_hold.shift(self.last_cmd, self.yaw_des, st.feet_pos[:, :2])
+        target = self._blind_target(st, leg, shift)
         R_WS = terrain_frame(self.plane.normal, self._travel_axis(st))  # swing frame = terrain frame (blind)
         step_height, apex_ratio, used = self.step_height, self.sp.apex_ratio, False
         if self._map is not None:
@@ -466,8 +474,9 @@ class CrawlPlanner:
         """(x, y) [m] (world) the footholds of a lift-off now are planned from: the CoM less the ZMP shift."""
         return float(st.com[0] - self.zmp_offset[0]), float(st.com[1] - self.zmp_offset[1])
 
-    def _blind_target(self, st: RobotState, leg: int) -> np.ndarray:
-        """The heuristic foothold (3,) [m] (world) of ``leg`` lifting off now: eqs. (10)-(13)."""
+    def _blind_target(self, st: RobotState, leg: int, shift: tuple[float, float] | None = None) -> np.ndarray:
+        """The heuristic foothold (3,) [m] (world) of ``leg`` lifting off now: eqs. (10)-(13), planned from an
+        origin moved by ``shift`` (dx, dy) [m] (world; the line hold's, :mod:`~quadcrawl.planning.line_hold`)."""
         # The horizontal frame (footnote 9) is taken at the user's heading rather than the trunk's yaw: the
         # trunk's yaw swings by several degrees as the feet lines change from step to step (Fig. 4), and
         # footholds rotated with it would make the crawl drift (ours). Its origin is the CoM, and the hips are
@@ -478,6 +487,8 @@ class CrawlPlanner:
         # With a ZMP shift (eq. 40) the CoM leans off the support by the shift: the footholds refer to the ZMP,
         # or the crawl would step the lean ahead again every cycle and run faster than the set-point (ours).
         com_x, com_y = self._foothold_origin(st)
+        if shift is not None:
+            com_x, com_y = com_x + shift[0], com_y + shift[1]
         lo = st.feet_pos[leg]
         dx, dy = lo[0] - com_x, lo[1] - com_y
         foot_h = np.array([c * dx + s * dy, -s * dx + c * dy, lo[2]])  # the lift-off foot in H (z: world)
