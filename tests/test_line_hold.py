@@ -7,13 +7,13 @@ import math
 
 import numpy as np
 import pytest
-from test_crawl_planner import DT, SyntheticCrawl
 
 from quadcrawl.config import ControllerParams, LineHoldParams
+from quadcrawl.errors import QuadcrawlError
 from quadcrawl.interface import Command
 from quadcrawl.planning.line_hold import LineHold
-from quadcrawl.errors import QuadcrawlError
 from quadcrawl.sim.scenario import apply_overrides, load_scenario
+from test_crawl_planner import DT, SyntheticCrawl
 
 SQUARE = np.array([[0.4, 0.3], [0.4, -0.3], [-0.4, 0.3], [-0.4, -0.3]])  # feet (x, y) [m], centroid at 0
 
@@ -80,11 +80,11 @@ class SlidingCrawl(SyntheticCrawl):
     ids=["left, slides backwards", "forward, slides left", "backward, slides right"],
 )
 def test_every_lift_off_takes_a_sliding_crawl_back_to_its_line(command: Command, slide: tuple) -> None:
-    """A foot that slides 1 cm across the travel at every touchdown: with the hold off, the feet's centroid
-    creeps by half of it a touchdown (over 70-90 touchdowns: the body motion after it takes the CoM half way after
-    the foot, and the next footholds are planned from the CoM); with it, the lift-offs take it back every time it leaves the
-    deadband, and it never stands farther from its start line than where a lift-off takes back as much as a
-    touchdown slides: the deadband and the slide / gain (7 cm; with the plan's own jitter of ~1 mm)."""
+    """A foot that slides 1 cm across the travel at every touchdown: with the hold off, the feet's centroid creeps
+    by half of it a touchdown (over 70-90 touchdowns: the body motion after it takes the CoM half way after the
+    foot, and the next footholds are planned from the CoM); with it, the lift-offs take it back every time it
+    leaves the deadband, and it never stands farther from its start line than where a lift-off takes back as much
+    as a touchdown slides: the deadband and the slide / gain (7 cm; with the plan's own jitter of ~1 mm)."""
     p = ControllerParams()
     off = SlidingCrawl(ControllerParams.from_table({"line_hold": {"enabled": False}}), slide)
     on = SlidingCrawl(p, slide)

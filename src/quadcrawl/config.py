@@ -279,8 +279,9 @@ class LineHoldParams(Schema, path="controller.line_hold"):
     enabled: bool = param(
         True, doc="ours: footholds move back towards the line a straight set-point started on (no yaw rate)"
     )
-    # crawling sideways at 0.062 m/s HyQ's feet sat 0-10 cm apart as they crept 13 cm in 40 s (feet sliding at
-    # touchdown); forwards on flat ground its feet stayed within 4 cm of their start line in 46 s
+    # crawling sideways at 0.062 m/s on flat ground the feet's centroid crept 5 cm in 40 s (feet sliding at
+    # touchdown) while the base swayed 0-10 cm across the travel; forwards on `flat` it stays within 5 cm (bit for
+    # bit with the hold)
     deadband_m: float = param(0.05, unit="m", ge=0.0, doc="the feet's centroid this far from the line is left alone")
     gain: float = param(0.5, gt=0.0, le=1.0, doc="the share of the distance beyond the deadband a lift-off takes back")
     max_shift_m: float = param(0.03, unit="m", ge=0.0, doc="the largest shift of one foothold")

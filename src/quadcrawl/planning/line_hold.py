@@ -1,19 +1,20 @@
 """The line of travel held as the heading is (ours, ``controller.line_hold``).
 
-The planner holds the user's heading by integrating the commanded yaw rate (:func:`integrate_heading`); nothing
-held the line the robot travels along. Each foothold is planned from the actual state, so every error the
-crawl makes across its travel stays in it, and errors with a sign add up. Crawling sideways, HyQ's front feet
-slide 1-2 cm forward and its hind feet 1.5-2.4 cm back as they load at touchdown (the impedance pushing the
-foot down along the searching motion has a part along the leg's length), and the trunk crept backwards at
-about 4.5 % of the set-point's speed: 13 cm in 40 s at 0.062 m/s on flat ground, 30 cm over a stairs course
-crossed sideways, whose 1.6 m wide flight the robot then walked off (README, "The line of travel").
+The planner holds the user's heading by integrating the commanded yaw rate
+(:func:`~quadcrawl.planning.crawl.integrate_heading`); nothing held the line the robot travels along. Each foothold
+is planned from the actual state, so every error the crawl makes across its travel stays in it, and errors with a
+sign add up. Crawling sideways, HyQ's front feet end their steps 1.0-1.9 cm ahead of their footholds and its hind
+feet 1.5-2.4 cm behind, most of it sliding as they load at touchdown (the impedance pushing the foot down along the
+searching motion has a part along the trunk), and the feet crept backwards: their centroid 5 cm in 40 s at 0.062 m/s
+on flat ground, 30 cm over a stairs course crossed sideways, whose 1.6 m wide flight the robot then walked off
+(README, "The crawl").
 
-:class:`LineHold` keeps that line: a straight set-point (no yaw rate) draws a line through the stance feet's
-centroid along the set-point's direction in the world (at the user's heading), and each lift-off moves its
-foothold back towards the line by ``gain`` times the centroid's distance from it beyond ``deadband_m``, at most
-``max_shift_m``. The feet's centroid is the measure: the CoM sways across the travel between the support
-triangles, the feet do not. A new set-point, a yaw rate or standing still draws the line again, so a heading
-follower's (waypoints') turns and a user's joystick start a new line each time they change the command.
+:class:`LineHold` keeps that line: a straight set-point (no yaw rate) draws a line through the feet's centroid along
+the set-point's direction in the world (at the user's heading), and each lift-off moves its foothold back towards
+the line by ``gain`` times the centroid's distance from it beyond ``deadband_m``, at most ``max_shift_m``. The
+feet's centroid is the measure: the CoM sways across the travel between the support triangles, the feet do not. A
+new set-point, a yaw rate or standing still draws the line again, so a heading follower's (waypoints') turns and a
+user's joystick start a new line each time they change the command.
 """
 
 from __future__ import annotations
