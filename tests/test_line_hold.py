@@ -11,9 +11,10 @@ import pytest
 from quadcrawl.config import ControllerParams, LineHoldParams
 from quadcrawl.errors import QuadcrawlError
 from quadcrawl.interface import Command
+from quadcrawl.planning.crawl import CrawlPlanner
 from quadcrawl.planning.line_hold import LineHold
 from quadcrawl.sim.scenario import apply_overrides, load_scenario
-from test_crawl_planner import DT, SyntheticCrawl
+from test_crawl_planner import DT, HIPS, SyntheticCrawl
 
 SQUARE = np.array([[0.4, 0.3], [0.4, -0.3], [-0.4, 0.3], [-0.4, -0.3]])  # feet (x, y) [m], centroid at 0
 
@@ -102,6 +103,9 @@ def test_every_lift_off_takes_a_sliding_crawl_back_to_its_line(command: Command,
 
 def test_line_hold_parameters_are_checked_and_reach_the_planner() -> None:
     assert ControllerParams().line_hold == LineHoldParams()
+    hold = CrawlPlanner(ControllerParams.from_table({"line_hold": {"gain": 0.25, "deadband_m": 0.02}}), HIPS).line_hold
+    assert (hold.gain, hold.deadband_m, hold.max_shift_m) == (0.25, 0.02, LineHoldParams().max_shift_m)
+    assert CrawlPlanner(ControllerParams.from_table({"line_hold": {"enabled": False}}), HIPS).line_hold is None
     scn = apply_overrides(load_scenario("flat"), sets=["controller.line_hold.gain=0.25"])
     assert scn.controller["line_hold"]["gain"] == 0.25
     with pytest.raises(QuadcrawlError, match="line_hold.gain"):

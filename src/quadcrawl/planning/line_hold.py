@@ -50,7 +50,7 @@ class LineHold:
         left of the travel positive; None without a line."""
         if self.origin is None:
             return None
-        cx, cy = (float(v) for v in np.asarray(feet_xy, dtype=float).mean(axis=0))
+        cx, cy = _centroid(feet_xy)
         return (cx - self.origin[0]) * self.normal[0] + (cy - self.origin[1]) * self.normal[1]
 
     def shift(self, cmd: tuple[float, float, float], yaw_des: float, feet_xy: np.ndarray) -> tuple[float, float]:
@@ -68,8 +68,7 @@ class LineHold:
             self._key = key
             c, s = math.cos(yaw_des), math.sin(yaw_des)
             ux, uy = (c * vx - s * vy) / speed, (s * vx + c * vy) / speed  # the travel's direction (world)
-            cx, cy = (float(v) for v in np.asarray(feet_xy, dtype=float).mean(axis=0))
-            self.origin, self.normal = (cx, cy), (-uy, ux)
+            self.origin, self.normal = _centroid(feet_xy), (-uy, ux)
             return 0.0, 0.0
         d = self.distance(feet_xy)
         beyond = abs(d) - self.deadband_m
@@ -78,3 +77,9 @@ class LineHold:
         back = -math.copysign(min(self.gain * beyond, self.max_shift_m), d)
         self.shifts += 1
         return back * self.normal[0], back * self.normal[1]
+
+
+def _centroid(feet_xy: np.ndarray) -> tuple[float, float]:
+    """(x, y) [m] the centroid of the feet ``feet_xy`` (4, 2) [m]."""
+    cx, cy = np.asarray(feet_xy, dtype=float).mean(axis=0).tolist()
+    return cx, cy
